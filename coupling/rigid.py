@@ -176,6 +176,17 @@ class MassProperties(eqx.Module):
     inertia: Float[Array, "bodies ..."]
 
 
+def box_particles(lower_corner, counts, spacing: float) -> Float[np.ndarray, "particles d"]:
+    """Centres of a box of counts[0] × … × counts[d−1] lattice cells of size dx whose lower corner is given [m].
+
+    The particles sit at lower_corner + (index + ½) dx, so the box they fill spans counts · dx exactly.
+    """
+    lower_corner = np.asarray(lower_corner, dtype=float)
+    axes = [np.arange(count) for count in counts]
+    index = np.stack([grid.ravel() for grid in np.meshgrid(*axes, indexing="ij")], axis=-1)
+    return lower_corner[None, :] + (index + 0.5) * spacing
+
+
 def lattice_surface(
     positions, body_index, spacing: float
 ) -> tuple[Float[np.ndarray, "particles d"], Float[np.ndarray, " particles"]]:
