@@ -117,8 +117,8 @@ def front_rms(T_sim, Z_sim, shift: float = 0.0, t_range=T_RANGE, data=None) -> f
 
     Why this definition: the peer table (shared/data/peer_dambreak.md) quotes 0.118-0.129
     unshifted and 0.035-0.043 with T + 0.175 for codes running about 12 % ahead. The relative
-    RMS with the shift applied this way is the reading that lands on those figures: a front uniformly 12 % ahead
-    (capped at the far wall, Z = 4) scores 0.118 / 0.040, and the jax-sph run of
+    RMS with the shift applied this way is the reading that lands on those figures: a front
+    uniformly 12 % ahead (capped at the far wall, Z = 4) scores 0.118 / 0.040, and the jax-sph run of
     experiments/peers/jaxsph (a/40) scores 0.125 / 0.042 against the table's 0.118 / 0.035 for the
     same code. The alternatives miss by far more: an absolute RMS in Z units gives 0.29 / 0.09
     (Z ~ 1-3.7 on the compared points), and shifting the other way (Zs(T + shift)) 0.21.
