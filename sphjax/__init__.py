@@ -1,0 +1,80 @@
+"""sphjax: stabilized incompressible SPH (Asai et al. 2012) in JAX, for 2D vertical slices and 3D.
+
+A run is ``config`` (static structure), ``params`` (what a study varies) and ``state`` (what
+evolves); ``make_step(config)`` gives the pure step ``step(state, params) -> (state, diagnostics)``.
+"""
+
+from .boundary import free_surface, held_at_zero, wetted_walls
+from .isph import (
+    DEFAULT_RELAXATION,
+    ISPHConfig,
+    ISPHParams,
+    ISPHState,
+    StepDiagnostics,
+    check_inputs,
+    default_params,
+    initial_state,
+    make_step,
+    rollout,
+    time_step_bounds,
+)
+from .kernels import Kernel, kernel_gradient
+from .neighbors import CellGrid, NeighborList, build_neighbor_list
+from .operators import (
+    Pairs,
+    correction_matrix,
+    divergence,
+    gradient,
+    laplacian,
+    make_pairs,
+    position_divergence,
+    summation_density,
+    symmetric_gradient,
+)
+from .particles import BODY, FLUID, WALL, Particles, lattice_block, make_particles, perturbed_lattice, wall_layers
+from .simulate import ConvergenceWarning, SimulationError, simulate
+from .solver import SolveInfo, solve_spd
+
+__all__ = [
+    "BODY",
+    "DEFAULT_RELAXATION",
+    "FLUID",
+    "WALL",
+    "CellGrid",
+    "ConvergenceWarning",
+    "ISPHConfig",
+    "ISPHParams",
+    "ISPHState",
+    "Kernel",
+    "NeighborList",
+    "Pairs",
+    "Particles",
+    "SimulationError",
+    "SolveInfo",
+    "StepDiagnostics",
+    "build_neighbor_list",
+    "check_inputs",
+    "correction_matrix",
+    "default_params",
+    "divergence",
+    "free_surface",
+    "gradient",
+    "held_at_zero",
+    "initial_state",
+    "kernel_gradient",
+    "lattice_block",
+    "laplacian",
+    "make_pairs",
+    "make_particles",
+    "make_step",
+    "perturbed_lattice",
+    "position_divergence",
+    "rollout",
+    "simulate",
+    "solve_spd",
+    "summation_density",
+    "symmetric_gradient",
+    "time_step_bounds",
+    "wall_layers",
+    "wetted_walls",
+]

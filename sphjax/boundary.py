@@ -1,0 +1,38 @@
+"""Which particles take part in the pressure solve: free-surface detection and wetted walls.
+
+Fluid particles whose position divergence falls below ``threshold * d`` (a full support gives
+about d) lie on the free surface and are held at p = 0. Wall particles carry pressure only where
+they are wetted: within one support of a fluid particle, or of a wall particle that is; drier
+walls, and inactive slots, are held at p = 0 too. The held set enters the pressure equation as
+identity rows, which keeps the operator symmetric.
+"""
+
+from __future__ import annotations
+
+import jax.numpy as jnp
+from jaxtyping import Array, Bool
+
+from .operators import Pairs, gather, position_divergence
+from .particles import Particles
+
+
+def free_surface(pairs: Pairs, particles: Particles, volume, threshold: float) -> Bool[Array, " n"]:
+    """Fluid particles on the free surface (position divergence below ``threshold * d``)."""
+    return particles.is_fluid & (position_divergence(pairs, volume) < threshold * particles.dim)
+
+
+def wetted_walls(pairs: Pairs, particles: Particles) -> Bool[Array, " n"]:
+    """Wall particles within two supports of fluid, through a chain of wall particles."""
+
+    def touches(source: Bool[Array, " n"]) -> Bool[Array, " n"]:
+        return jnp.any(gather(pairs, source) & pairs.mask, axis=1)
+
+    first = particles.is_wall & touches(particles.is_fluid)
+    return particles.is_wall & touches(particles.is_fluid | first)
+
+
+def held_at_zero(pairs: Pairs, particles: Particles, volume, threshold: float) -> Bool[Array, " n"]:
+    """Particles whose pressure is fixed at zero in the pressure Poisson equation."""
+    wet = wetted_walls(pairs, particles)
+    surface = free_surface(pairs, particles, volume, threshold)
+    return ~particles.active | surface | (particles.is_wall & ~wet)

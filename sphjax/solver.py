@@ -1,0 +1,75 @@
+"""Jacobi-preconditioned conjugate gradients, matrix-free and differentiable.
+
+The iteration runs in a ``lax.while_loop`` and stops when the recursively updated residual satisfies
+``||r||_2 <= rtol ||b||_2``; the true residual is evaluated once at the end and reported.
+It is wrapped in ``lax.custom_linear_solve`` so that derivatives of the solution with respect to
+the right-hand side and to the arrays the operator closes over are obtained implicitly, by a
+second solve with the same (symmetric) operator, not by differentiating the iterations.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+
+import equinox as eqx
+import jax
+import jax.numpy as jnp
+from jaxtyping import Array, Bool, Float, Int
+
+
+class SolveInfo(eqx.Module):
+    """How a linear solve ended: iterations used, relative residual reached, and whether it met ``rtol``."""
+
+    iterations: Int[Array, ""]
+    residual: Float[Array, ""]
+    converged: Bool[Array, ""]
+
+
+def _pcg(matvec, b, x0, inverse_diagonal, rtol, max_iterations):
+    b_norm = jnp.linalg.norm(b)
+    scale = jnp.where(b_norm > 0, b_norm, 1.0)
+    r = b - matvec(x0)
+    z = inverse_diagonal * r
+    initial = (x0, r, z, jnp.vdot(r, z), jnp.int32(0))
+
+    def unfinished(carry):
+        _, r, _, _, k = carry
+        return (jnp.linalg.norm(r) > rtol * scale) & (k < max_iterations)
+
+    def iterate(carry):
+        x, r, p, rz, k = carry
+        ap = matvec(p)
+        pap = jnp.vdot(p, ap)
+        step = jnp.where(pap > 0, rz / jnp.where(pap > 0, pap, 1.0), 0.0)
+        x = x + step * p
+        r = r - step * ap
+        z = inverse_diagonal * r
+        rz_new = jnp.vdot(r, z)
+        beta = jnp.where(rz > 0, rz_new / jnp.where(rz > 0, rz, 1.0), 0.0)
+        return x, r, z + beta * p, rz_new, k + 1
+
+    x, _, _, _, k = jax.lax.while_loop(unfinished, iterate, initial)
+    residual = jnp.linalg.norm(b - matvec(x)) / scale
+    return x, SolveInfo(iterations=k, residual=residual, converged=(k < max_iterations) | (residual <= rtol))
+
+
+def solve_spd(
+    matvec: Callable[[Array], Array],
+    b: Float[Array, " n"],
+    *,
+    diagonal: Float[Array, " n"],
+    x0: Float[Array, " n"],
+    rtol: float,
+    max_iterations: int,
+) -> tuple[Float[Array, " n"], SolveInfo]:
+    """Solve A x = b for a symmetric positive definite A given as ``matvec``.
+
+    ``diagonal`` (positive) gives the Jacobi preconditioner, ``x0`` the warm start.
+    """
+    inverse_diagonal = jax.lax.stop_gradient(1.0 / diagonal)
+    x0 = jax.lax.stop_gradient(x0)
+
+    def solve(operator, rhs):
+        return _pcg(operator, rhs, x0, inverse_diagonal, rtol, max_iterations)
+
+    return jax.lax.custom_linear_solve(matvec, b, solve, symmetric=True, has_aux=True)
