@@ -29,6 +29,9 @@ class RigidDiagnostics(eqx.Module):
         substeps: accepted adaptive sub-steps inside the step.
         contact_force: Hertz contact force on each body at the end of the step [N] (2D: N/m).
         contact_moment: contact moment about each centre at the end of the step [N·m] (2D: N·m/m).
+        contact_impulse: ∫ contact force dt over the step [N·s] (2D: N·s/m); divided by Δt it is the step's mean
+            contact force, the series to record when an impact is shorter than the fluid step.
+        contact_angular_impulse: ∫ contact moment dt over the step [N·m·s] (2D: per metre).
         indentation: deepest contact indentation δ of each body at the end of the step [m] (negative: clearance).
         quaternion_norm_error: largest | |q| − 1 | before the quaternions are renormalised (0 in 2D).
     """
@@ -38,6 +41,8 @@ class RigidDiagnostics(eqx.Module):
     substeps: Int[Array, ""]
     contact_force: Float[Array, "bodies d"]
     contact_moment: Float[Array, "bodies ..."]
+    contact_impulse: Float[Array, "bodies d"]
+    contact_angular_impulse: Float[Array, "bodies ..."]
     indentation: Float[Array, " bodies"]
     quaternion_norm_error: Float[Array, ""]
 
@@ -70,11 +75,20 @@ def _quaternion_rate(quaternion, angular_velocity):
     return 0.5 * jnp.concatenate([scalar, vector], axis=-1)
 
 
+def _kinematic_norm(error) -> Float[Array, ""]:
+    """RMS of the scaled error of position, orientation and velocities only; the impulse accumulators are left
+    out of step-size control (they would only chase float round-off in long contacts)."""
+    leaves = jax.tree.leaves(error[:4])
+    squares = sum(jnp.sum(leaf**2) for leaf in leaves) / sum(leaf.size for leaf in leaves)
+    positive = squares > 0.0
+    return jnp.where(positive, jnp.sqrt(jnp.where(positive, squares, 1.0)), 0.0)
+
+
 def _make_vector_field(config: RigidConfig):
     d = config.dimension
 
     def vector_field(t, state, args):
-        position, orientation, velocity, angular_velocity = state
+        position, orientation, velocity, angular_velocity, _, _ = state
         offset, body_index, mass, inertia, inverse_inertia, force, moment, params = args
         rotation = rotation_matrix(orientation, d)
         arm = jnp.einsum("pij,pj->pi", rotation[body_index], offset)
@@ -85,13 +99,14 @@ def _make_vector_field(config: RigidConfig):
         acceleration = (force + contact_force) / mass[:, None] + params.gravity[None, :]
         total_moment = moment + contact_moment
         if d == 2:
-            return velocity, angular_velocity, acceleration, total_moment / inertia
+            return velocity, angular_velocity, acceleration, total_moment / inertia, contact_force, contact_moment
         body_omega = jnp.einsum("bji,bj->bi", rotation, angular_velocity)
         body_momentum = jnp.einsum("bij,bj->bi", inertia, body_omega)
         body_moment = jnp.einsum("bji,bj->bi", rotation, total_moment) - jnp.cross(body_omega, body_momentum)
         body_rate = jnp.einsum("bij,bj->bi", inverse_inertia, body_moment)
         angular_acceleration = jnp.einsum("bij,bj->bi", rotation, body_rate)
-        return velocity, _quaternion_rate(orientation, angular_velocity), acceleration, angular_acceleration
+        rate = _quaternion_rate(orientation, angular_velocity)
+        return velocity, rate, acceleration, angular_acceleration, contact_force, contact_moment
 
     return vector_field
 
@@ -135,6 +150,7 @@ def advance_bodies(
         params,
     )
     initial = (bodies.position, bodies.orientation, bodies.velocity, bodies.angular_velocity)
+    impulses = (jnp.zeros_like(bodies.velocity), jnp.zeros_like(bodies.angular_velocity))
     dt = jnp.asarray(dt, dtype=bodies.position.dtype)
     solution = diffrax.diffeqsolve(
         diffrax.ODETerm(_make_vector_field(config)),
@@ -142,16 +158,20 @@ def advance_bodies(
         t0=jnp.zeros_like(dt),
         t1=dt,
         dt0=None,
-        y0=initial,
+        y0=initial + impulses,
         args=args,
         saveat=diffrax.SaveAt(t1=True),
         stepsize_controller=diffrax.PIDController(
-            rtol=config.relative_tolerance, atol=config.absolute_tolerance, pcoeff=0.3, icoeff=0.4
+            rtol=config.relative_tolerance,
+            atol=config.absolute_tolerance,
+            pcoeff=0.3,
+            icoeff=0.4,
+            norm=_kinematic_norm,
         ),
         max_steps=config.max_substeps,
         throw=False,
     )
-    position, orientation, velocity, angular_velocity = (leaf[-1] for leaf in solution.ys)
+    position, orientation, velocity, angular_velocity, impulse, angular_impulse = (leaf[-1] for leaf in solution.ys)
     if d == 3:
         norm = jnp.linalg.norm(orientation, axis=-1)
         norm_error = jnp.max(jnp.abs(norm - 1.0))
@@ -181,6 +201,8 @@ def advance_bodies(
         substeps=solution.stats["num_accepted_steps"],
         contact_force=contact_force,
         contact_moment=contact_moment,
+        contact_impulse=jnp.where(success, impulse, 0.0),
+        contact_angular_impulse=jnp.where(success, angular_impulse, 0.0),
         indentation=indentation,
         quaternion_norm_error=norm_error,
     )

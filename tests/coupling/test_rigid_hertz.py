@@ -115,6 +115,9 @@ def test_impact_shorter_than_the_fluid_step_is_resolved_by_substeps():
     _, trajectory = rollout(bodies, params, config, dt=step, steps=2)
     assert int(trajectory.diagnostics.substeps[0]) > 20
     np.testing.assert_allclose(trajectory.velocity[:, 0, -1], [SPEED, SPEED], rtol=1e-3)
+    impulse = np.asarray(trajectory.diagnostics.contact_impulse[:, 0])
+    np.testing.assert_allclose(impulse[0], [0.0, 2.0 * analytic["mass"] * SPEED], rtol=1e-3, atol=1e-6)
+    np.testing.assert_allclose(impulse[1], 0.0, atol=1e-6)
     assert np.all(np.asarray(trajectory.diagnostics.indentation[:, 0]) < 0.0)
 
 
