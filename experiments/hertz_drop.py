@@ -39,7 +39,7 @@ from coupling import (  # noqa: E402
 CONTACT_TIME_FACTOR = 2.9433
 BLOCK_SIZE = {2: (0.4, 0.2), 3: (0.4, 0.4, 0.2)}
 SERIES = ("position", "orientation", "velocity", "angular_velocity")
-DIAGNOSTICS = ("contact_force", "contact_moment", "indentation", "substeps")
+DIAGNOSTICS = ("contact_force", "contact_moment", "contact_impulse", "indentation", "substeps")
 
 
 def build(dimension: int, spacing: float, height: float, relative_tolerance: float):
@@ -69,6 +69,7 @@ def build(dimension: int, spacing: float, height: float, relative_tolerance: flo
         "fall_time": speed / gravity,
         "face_stiffness": stiffness,
         "mass": mass,
+        "gravity": gravity,
         "contact_particles": bottom,
     }
     analytic.update(_reference_with_gravity(mass, stiffness, gravity, speed))
@@ -124,11 +125,30 @@ def measure(trajectory, dt: float) -> dict:
     }
 
 
-def run(dimension, spacing, height, relative_tolerance, *, out=None, progress=True):
-    """One drop; returns (summary dict, trajectory).  Writes HDF5 chunk by chunk when `out` is given."""
+def momentum_check(trajectory, analytic, initial_height) -> dict:
+    """Total contact impulse against 2 m v0 + m g T_c and the mechanical energy left after the bounce."""
+    mass, speed, gravity = analytic["mass"], analytic["impact_speed"], analytic["gravity"]
+    impulse = float(np.sum(np.asarray(trajectory.diagnostics.contact_impulse[:, 0, -1], dtype=float)))
+    reference = 2.0 * mass * speed + mass * gravity * analytic["gravity_contact_time"]
+    velocity = np.asarray(trajectory.velocity[-1, 0], dtype=float)
+    rise = float(trajectory.position[-1, 0, -1]) - initial_height
+    energy = 0.5 * mass * velocity @ velocity + mass * gravity * rise
+    return {"contact_impulse": impulse, "contact_impulse_reference": reference,
+            "contact_impulse_error": impulse / reference - 1.0, "energy_error": energy / (0.5 * mass * speed**2),
+            "max_substeps_per_step": int(np.max(trajectory.diagnostics.substeps))}
+
+
+def run(dimension, spacing, height, relative_tolerance, *, dt=None, out=None, progress=True):
+    """One drop; returns (summary dict, trajectory).  Writes HDF5 chunk by chunk when `out` is given.
+
+    With dt None the step is a hundredth of the contact time, so indentation, force and contact time are sampled
+    finely; a larger dt (e.g. a fluid step of 1 ms) leaves the impact to the adaptive sub-steps and only the
+    impulse and energy are checked.
+    """
     bodies, params, config, analytic = build(dimension, spacing, height, relative_tolerance)
-    dt = analytic["contact_time"] / 100.0
-    steps = int(np.ceil((analytic["fall_time"] + 2.0 * analytic["contact_time"]) / dt))
+    resolved = dt is None
+    dt = analytic["contact_time"] / 100.0 if resolved else dt
+    steps = int(np.ceil((analytic["fall_time"] + 2.0 * analytic["contact_time"]) / dt)) + (0 if resolved else 2)
     handle = None
     if out is not None:
         handle = h5py.File(out / "hertz_drop.h5", "w")
@@ -154,14 +174,17 @@ def run(dimension, spacing, height, relative_tolerance, *, out=None, progress=Tr
     wall = time.perf_counter() - clock
     if handle is not None:
         handle.close()
-    measured = measure(trajectory, dt)
-    errors = {key: measured[key] / analytic[key] - 1.0 for key in ("max_indentation", "peak_force", "contact_time")}
-    errors["restitution"] = measured["restitution"] - 1.0
-    for key in ("max_indentation", "peak_force", "contact_time"):
-        errors[f"gravity_{key}"] = measured[key] / analytic[f"gravity_{key}"] - 1.0
+    measured = momentum_check(trajectory, analytic, float(bodies.position[0, -1]))
+    errors = {"contact_impulse": measured["contact_impulse_error"], "energy": measured["energy_error"]}
+    if resolved:
+        measured.update(measure(trajectory, dt))
+        for key in ("max_indentation", "peak_force", "contact_time"):
+            errors[key] = measured[key] / analytic[key] - 1.0
+            errors[f"gravity_{key}"] = measured[key] / analytic[f"gravity_{key}"] - 1.0
+        errors["restitution"] = measured["restitution"] - 1.0
     summary = {"dimension": dimension, "spacing": spacing, "height": height, "relative_tolerance": relative_tolerance,
-               "dt": dt, "steps": steps, "wall_time_s": wall, "analytic": analytic, "measured": measured,
-               "relative_error": errors}
+               "dt": dt, "resolved": resolved, "steps": steps, "wall_time_s": wall, "analytic": analytic,
+               "measured": measured, "relative_error": errors}
     return summary, trajectory
 
 
@@ -195,19 +218,31 @@ def plot(summary, trajectory, path):
 
 
 def sweep(dimension, height):
-    """Errors against tolerance (dx = 0.05 m) and against spacing (rtol = 1e-6), as markdown rows."""
+    """Two markdown tables: finely sampled impacts against the spacing, and impacts inside one 1 ms fluid step
+    against the diffrax tolerance."""
     rows = []
-    for spacing, tolerance in [(0.05, 1e-3), (0.05, 1e-4), (0.05, 1e-6), (0.05, 1e-8), (0.1, 1e-6), (0.025, 1e-6)]:
-        summary, _ = run(dimension, spacing, height, tolerance, progress=False)
+    print("| dx [m] | N | δ_max [µm] | T_c [ms] | δ_max err | F_max err | T_c err | δ_max err (g) | F_max err (g) "
+          "| T_c err (g) | e − 1 | steps | wall [s] |")
+    print("|" + "---|" * 13)
+    for spacing in (0.1, 0.05, 0.025):
+        summary, _ = run(dimension, spacing, height, 1e-6, progress=False)
         rows.append(summary)
         error, analytic = summary["relative_error"], summary["analytic"]
-        print(f"| {spacing} | {tolerance:.0e} | {analytic['contact_particles']} | "
-              f"{1e6 * analytic['max_indentation']:.2f} | {1e3 * analytic['contact_time']:.4f} | "
-              f"{error['max_indentation']:+.1e} | {error['peak_force']:+.1e} | {error['contact_time']:+.1e} | "
-              f"{error['gravity_max_indentation']:+.1e} | {error['gravity_peak_force']:+.1e} | "
-              f"{error['gravity_contact_time']:+.1e} | {error['restitution']:+.1e} | "
-              f"{summary['measured']['max_substeps_per_step']} | {summary['steps']} | {summary['wall_time_s']:.1f} |",
-              flush=True)
+        print(f"| {spacing} | {analytic['contact_particles']} | {1e6 * analytic['max_indentation']:.2f} | "
+              f"{1e3 * analytic['contact_time']:.4f} | {error['max_indentation']:+.1e} | {error['peak_force']:+.1e} | "
+              f"{error['contact_time']:+.1e} | {error['gravity_max_indentation']:+.1e} | "
+              f"{error['gravity_peak_force']:+.1e} | {error['gravity_contact_time']:+.1e} | "
+              f"{error['restitution']:+.1e} | {summary['steps']} | {summary['wall_time_s']:.1f} |", flush=True)
+    print()
+    print("| rtol | Δt [ms] | impulse err | energy err | substeps in the impact step | steps | wall [s] |")
+    print("|" + "---|" * 7)
+    for tolerance in (1e-2, 1e-3, 1e-4, 1e-6, 1e-8):
+        summary, _ = run(dimension, 0.05, height, tolerance, dt=1e-3, progress=False)
+        rows.append(summary)
+        error = summary["relative_error"]
+        print(f"| {tolerance:.0e} | 1 | {error['contact_impulse']:+.1e} | {error['energy']:+.1e} | "
+              f"{summary['measured']['max_substeps_per_step']} | {summary['steps']} | "
+              f"{summary['wall_time_s']:.1f} |", flush=True)
     return rows
 
 
@@ -227,9 +262,6 @@ def main(argv=None):
     if args.x64:
         jax.config.update("jax_enable_x64", True)
     if args.sweep:
-        print("| dx [m] | rtol | N | δ_max [µm] | T_c [ms] | δ_max err | F_max err | T_c err | δ_max err (g) "
-              "| F_max err (g) | T_c err (g) | e − 1 | substeps | steps | wall [s] |")
-        print("|" + "---|" * 15)
         result = {"sweep": sweep(args.dimension, args.height)}
     else:
         args.out.mkdir(parents=True, exist_ok=True)
@@ -245,6 +277,8 @@ def main(argv=None):
         print(f"with gravity during contact (1-DOF reference): errors δ_max {error['gravity_max_indentation']:+.2e}, "
               f"F_max {error['gravity_peak_force']:+.2e}, contact time {error['gravity_contact_time']:+.2e}")
         print(f"restitution      {measured['restitution']:.6f}")
+        print(f"contact impulse  error {error['contact_impulse']:+.2e} against 2 m v0 + m g T_c; "
+              f"energy after the bounce {error['energy']:+.2e} of the impact energy")
         print(f"wall time        {result['wall_time_s']:.1f} s for {result['steps']} steps; output in {args.out}")
     if args.json is not None:
         args.json.parent.mkdir(parents=True, exist_ok=True)

@@ -1,6 +1,7 @@
 """Hertz contact: impact of a flat block on a fixed plate or row of fixed particles against the analytic solution."""
 
 import equinox as eqx
+import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
@@ -196,3 +197,19 @@ def test_too_few_substeps_are_reported_with_the_step_and_the_last_good_state():
     state = failure.value.state
     assert float(state.position[0, -1]) < float(bodies.position[0, -1])
     assert np.all(np.isfinite(np.asarray(state.velocity)))
+
+
+def test_vmap_over_density_equals_separate_runs(x64):
+    bodies, params, config, analytic = _flat_block(2, "plane")
+    step = analytic["time"] / 10
+
+    def final_state(density):
+        varied = eqx.tree_at(lambda p: p.density, params, density[None])
+        final, _ = rollout(bodies, varied, config, dt=step, steps=15)
+        return jnp.concatenate([final.position[0], final.velocity[0]])
+
+    densities = jnp.array([1000.0, 2450.0, 7800.0])
+    batched = jax.jit(jax.vmap(final_state))(densities)
+    separate = np.stack([np.asarray(jax.jit(final_state)(density)) for density in densities])
+    np.testing.assert_allclose(batched, separate, rtol=1e-9, atol=1e-12)
+    assert separate[0, 3] > separate[1, 3] > separate[2, 3]
