@@ -1,6 +1,7 @@
 """Runs of the long-wave stage: a pure ``lax.scan`` rollout and a host driver that works in chunks."""
 
 import dataclasses
+import functools
 import math
 
 import jax
@@ -14,6 +15,7 @@ from swe.leapfrog import SWEConfig, SWEParams, SWEState, check_inputs, make_step
 NO_GAUGES = Gauges()
 
 
+@functools.partial(jax.jit, static_argnames=("config", "steps", "gauges", "checkpoint"))
 def simulate(
     config: SWEConfig,
     params: SWEParams,
@@ -25,8 +27,8 @@ def simulate(
 ) -> tuple[SWEState, GaugeRecord]:
     """Advance ``state`` by ``steps`` steps, sampling the gauges every ``gauges.cadence`` steps.
 
-    Pure and differentiable (``jax.grad``, ``jax.jvp``, ``jax.vmap`` apply); ``steps`` must be a multiple of
-    the cadence. ``checkpoint=True`` recomputes each cadence block in the backward pass so reverse-mode
+    Pure, jitted (config, steps and gauges static) and differentiable (``jax.grad``, ``jax.jvp``,
+    ``jax.vmap`` apply); ``steps`` must be a multiple of the cadence. ``checkpoint=True`` recomputes each cadence block in the backward pass so reverse-mode
     memory grows with the number of samples, not of steps.
 
     Returns:
@@ -85,8 +87,14 @@ class RunResult:
             raise NumericalInstabilityError(self.failure, self.state)
 
 
+CHECKED_FIELDS = ("velocity_x", "velocity_y", "flux_x", "flux_y", "elevation")
+
+
 def _finite(state: SWEState):
-    return jnp.isfinite(state.elevation).all() & jnp.isfinite(state.flux_x).all() & jnp.isfinite(state.flux_y).all()
+    finite = jnp.asarray(True)
+    for field in CHECKED_FIELDS:
+        finite = finite & jnp.isfinite(getattr(state, field)).all()
+    return finite
 
 
 def _courant(config: SWEConfig, state: SWEState, params: SWEParams):
@@ -106,7 +114,7 @@ def _locate_failure(config, params, state, steps) -> tuple[NumericalFailure, SWE
     step = jax.jit(make_step(config))
     for _ in range(steps):
         new = step(state, params)
-        for field in ("elevation", "flux_x", "flux_y"):
+        for field in CHECKED_FIELDS:
             bad = ~np.isfinite(np.asarray(getattr(new, field)))
             if bad.any():
                 row, column = (int(k) for k in np.argwhere(bad)[0])
