@@ -17,6 +17,7 @@ from coupling import (
     particle_stiffness,
     rigid_params,
     rollout,
+    rotation_matrix,
     simulate_bodies,
 )
 
@@ -26,7 +27,7 @@ CONTACT_TIME_FACTOR = 2.9433
 SAMPLES_PER_CONTACT = 200
 
 
-def _flat_block(dimension, obstacle, *, damping=0.0, relative_tolerance=1e-6, max_substeps=4096):
+def _flat_block(dimension, obstacle, *, damping=0.0, relative_tolerance=1e-6, max_substeps=4096, speed=SPEED):
     """A block whose bottom particles all hit the obstacle together; returns pieces and the analytic impact."""
     counts = (8, 3) if dimension == 2 else (4, 3, 2)
     bottom = counts[0] if dimension == 2 else counts[0] * counts[1]
@@ -41,7 +42,7 @@ def _flat_block(dimension, obstacle, *, damping=0.0, relative_tolerance=1e-6, ma
     )
     positions = box_particles(np.zeros(dimension), counts, SPACING)
     velocity = np.zeros((1, dimension))
-    velocity[0, -1] = -SPEED
+    velocity[0, -1] = -speed
     bodies = make_bodies(positions, np.zeros(len(positions), int), config, velocity=velocity)
     lowest = positions[positions[:, -1] < SPACING]
     walls = lowest.copy()
@@ -61,9 +62,9 @@ def _flat_block(dimension, obstacle, *, damping=0.0, relative_tolerance=1e-6, ma
     if dimension == 2:
         stiffness /= SPACING
     mass = float(mass_properties(bodies, params, config).mass[0])
-    deepest = (5.0 * mass * SPEED**2 / (4.0 * stiffness)) ** 0.4
+    deepest = (5.0 * mass * speed**2 / (4.0 * stiffness)) ** 0.4
     analytic = {"indentation": deepest, "force": stiffness * deepest**1.5,
-                "time": CONTACT_TIME_FACTOR * deepest / SPEED, "stiffness": stiffness, "mass": mass}
+                "time": CONTACT_TIME_FACTOR * deepest / speed, "stiffness": stiffness, "mass": mass}
     lift = np.zeros(dimension)
     lift[-1] = 0.05 * deepest
     bodies = eqx.tree_at(lambda b: b.position, bodies, bodies.position + jnp.asarray(lift)[None])
@@ -145,24 +146,38 @@ def test_damped_impact_matches_the_single_degree_of_freedom_model():
     assert restitution < 0.9
 
 
-def test_tilted_frictionless_impact_conserves_energy_and_tangential_momentum():
-    bodies, params, config, analytic = _flat_block(2, "plane")
-    tilted = eqx.tree_at(
-        lambda b: (b.orientation, b.position, b.velocity),
-        bodies,
-        (jnp.array([0.3]), bodies.position + jnp.array([[0.0, 0.1]]), jnp.array([[0.4, -SPEED]])),
-    )
+@pytest.mark.parametrize("dimension", [2, 3])
+def test_tilted_frictionless_impact_conserves_energy_and_tangential_momentum(dimension):
+    bodies, params, config, analytic = _flat_block(dimension, "plane")
+    if dimension == 2:
+        orientation = jnp.array([0.3])
+    else:
+        axis = np.array([1.0, 0.5, 0.0]) / np.linalg.norm([1.0, 0.5, 0.0])
+        orientation = jnp.asarray(np.concatenate([[np.cos(0.15)], np.sin(0.15) * axis])[None])
+    velocity = np.zeros(dimension)
+    velocity[0], velocity[-1] = 0.4, -SPEED
+    lift = np.zeros(dimension)
+    lift[-1] = 0.1
+    tilted = eqx.tree_at(lambda b: (b.orientation, b.position, b.velocity), bodies,
+                         (orientation, bodies.position + jnp.asarray(lift)[None], jnp.asarray(velocity)[None]))
     mass = analytic["mass"]
-    inertia = float(mass_properties(tilted, params, config).inertia[0])
+    inertia = np.asarray(mass_properties(tilted, params, config).inertia[0], dtype=float)
     _, trajectory = rollout(tilted, params, config, dt=2e-3, steps=150)
+    assert bool(np.all(trajectory.diagnostics.success))
     assert np.all(np.asarray(trajectory.diagnostics.indentation[-1]) < 0.0)
-    assert np.max(np.asarray(trajectory.diagnostics.indentation)) > 0.0
-    spin = float(trajectory.angular_velocity[-1, 0])
-    assert abs(spin) > 1.0
-    velocity = np.asarray(trajectory.velocity[-1, 0], dtype=float)
-    energy = 0.5 * mass * velocity @ velocity + 0.5 * inertia * spin**2
-    np.testing.assert_allclose(energy, 0.5 * mass * (0.4**2 + SPEED**2), rtol=1e-3)
-    np.testing.assert_allclose(velocity[0], 0.4, rtol=1e-5)
+    assert np.sum(np.asarray(trajectory.diagnostics.contact_impulse[:, 0, -1])) > mass * SPEED
+    final = np.asarray(trajectory.velocity[-1, 0], dtype=float)
+    spin = np.asarray(trajectory.angular_velocity[-1, 0], dtype=float)
+    if dimension == 2:
+        rotational = 0.5 * inertia * spin**2
+    else:
+        rotation = np.asarray(rotation_matrix(trajectory.orientation[-1], 3)[0], dtype=float)
+        body_spin = rotation.T @ spin
+        rotational = 0.5 * body_spin @ inertia @ body_spin
+    assert np.linalg.norm(spin) > 1.0
+    energy = 0.5 * mass * final @ final + rotational
+    np.testing.assert_allclose(energy, 0.5 * mass * velocity @ velocity, rtol=1e-3)
+    np.testing.assert_allclose(final[:-1], velocity[:-1], rtol=1e-5, atol=1e-6)
 
 
 def test_contact_moment_is_taken_at_the_contact_point():
@@ -213,3 +228,32 @@ def test_vmap_over_density_equals_separate_runs(x64):
     separate = np.stack([np.asarray(jax.jit(final_state)(density)) for density in densities])
     np.testing.assert_allclose(batched, separate, rtol=1e-9, atol=1e-12)
     assert separate[0, 3] > separate[1, 3] > separate[2, 3]
+
+
+def test_impact_at_twenty_metres_per_second_inside_one_millisecond_step_is_elastic():
+    speed = 20.0
+    bodies, params, config, analytic = _flat_block(2, "plane", speed=speed)
+    assert analytic["time"] < 1e-3
+    _, trajectory = rollout(bodies, params, config, dt=1e-3, steps=2)
+    assert bool(np.all(trajectory.diagnostics.success))
+    np.testing.assert_allclose(trajectory.velocity[-1, 0], [0.0, speed], rtol=1e-3, atol=1e-6)
+    impulse = np.sum(np.asarray(trajectory.diagnostics.contact_impulse[:, 0, -1]))
+    np.testing.assert_allclose(impulse, 2.0 * analytic["mass"] * speed, rtol=1e-3)
+
+
+def test_block_released_touching_the_bed_peaks_at_two_and_a_half_times_its_weight(x64):
+    # float64: the indentation is a few micrometres, below float32's resolution of the block's position
+    bodies, params, config, analytic = _flat_block(2, "plane")
+    resting = eqx.tree_at(lambda b: (b.position, b.velocity), bodies,
+                          (bodies.position.at[0, -1].set(1.5 * SPACING), jnp.zeros((1, 2))))
+    params = eqx.tree_at(lambda p: p.gravity, params, jnp.array([0.0, -9.81]))
+    weight = analytic["mass"] * 9.81
+    deepest = (2.5 * weight / analytic["stiffness"]) ** (2.0 / 3.0)
+    step = np.sqrt(deepest / 9.81) / 50.0
+    _, trajectory = rollout(resting, params, config, dt=step, steps=300)
+    force = np.asarray(trajectory.diagnostics.contact_force[:, 0, 1])
+    indentation = np.asarray(trajectory.diagnostics.indentation[:, 0])
+    assert bool(np.all(trajectory.diagnostics.success))
+    np.testing.assert_allclose(force.max(), 2.5 * weight, rtol=1e-4)
+    np.testing.assert_allclose(indentation.max(), deepest, rtol=1e-4)
+    assert indentation.min() > -1e-3 * deepest
