@@ -70,14 +70,14 @@ def test_asymmetric_body_follows_the_jacobi_elliptic_solution(flight):
     )
     omega, _ = _body_frame_omega(trajectory)
     assert np.ptp(omega[:, 1]) > 0.5
-    np.testing.assert_allclose(omega, expected, atol=2e-4 * np.linalg.norm(BODY_OMEGA))
+    np.testing.assert_allclose(omega, expected, atol=1e-5 * np.linalg.norm(BODY_OMEGA))
 
 
 def test_quaternion_stays_unit(flight):
     _, final, trajectory, _, _ = flight
     norms = np.linalg.norm(np.asarray(trajectory.orientation[:, 0]), axis=-1)
     np.testing.assert_allclose(norms, 1.0, atol=1e-6)
-    assert float(jnp.max(trajectory.diagnostics.quaternion_norm_error)) < 1e-5
+    assert float(jnp.max(trajectory.diagnostics.quaternion_norm_error)) < 1e-6
     assert bool(jnp.all(trajectory.diagnostics.success))
 
 

@@ -2,6 +2,9 @@
 
 Stands in for the fluid: each step samples p = ρ_w g max(H_w − y, 0) at the surface points, sums the force and moment
 with `fluid_force_and_moment` and advances the body with `advance_bodies`, exactly as a fluid step would.
+The roll period is 2.2 % short of the small-angle value at 10°: about half from the wall-sided box stiffening
+(GM + BM tan²θ / 2) and half from sampling partly wetted faces at one point.  Holding the force over a step
+makes the roll amplitude grow in proportion to Δt (2.4 % over 2 s at Δt = 2 ms).
 """
 
 import equinox as eqx
@@ -24,8 +27,8 @@ SPACING = 0.05
 WIDTH, HEIGHT = 0.8, 0.4
 WATER, BODY, GRAVITY = 1000.0, 500.0, 9.81
 LEVEL = 1.0
-STEP = 0.004
-STEPS = 500
+STEP = 0.002
+STEPS = 1000
 
 
 @pytest.fixture(scope="module")
@@ -64,11 +67,11 @@ def test_half_density_rectangle_floats_at_half_its_height_with_the_hydrostatic_h
     assert bool(np.all(success))
     height = np.asarray(position[:, 1])
     draft_midway = LEVEL - (0.5 * (height.max() + height.min()) - HEIGHT / 2)
-    assert abs(draft_midway / (HEIGHT / 2) - 1.0) < 0.03
+    assert abs(draft_midway / (HEIGHT / 2) - 1.0) < 0.01
     period = 2.0 * np.pi * np.sqrt(BODY * HEIGHT / (WATER * GRAVITY))
     half = _half_periods(height - LEVEL)
     assert len(half) >= 3
-    np.testing.assert_allclose(half, period / 2, rtol=0.02)
+    np.testing.assert_allclose(half, period / 2, rtol=1e-3)
 
 
 def test_wide_rectangle_tilted_by_ten_degrees_rights_itself_with_the_metacentric_roll_period(floating):
@@ -84,4 +87,4 @@ def test_wide_rectangle_tilted_by_ten_degrees_rights_itself_with_the_metacentric
     period = 2.0 * np.pi * np.sqrt(radius_of_gyration2 / (GRAVITY * metacentric_height))
     half = _half_periods(angle)
     assert len(half) >= 2
-    np.testing.assert_allclose(half, period / 2, rtol=0.05)
+    np.testing.assert_allclose(half, period / 2, rtol=0.03)
