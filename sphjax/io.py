@@ -77,9 +77,10 @@ class RunWriter:
 
     ``config`` and ``params`` are stored as root attributes ``config.<field>`` and
     ``params.<field>``; ``description`` (a JSON-serialisable dict describing the scene) as the JSON
-    string attribute ``scene``. With ``interval`` (s), :meth:`snapshot` writes a state only when at
-    least ``interval`` of physical time has passed since the last written one (the first call always
-    writes), so ``writer.snapshot`` can be passed as ``sphjax.simulate``'s ``callback``.
+    string attribute ``scene``. With ``interval`` (s), :meth:`snapshot` writes a state only when its
+    time has reached the next point of the grid ``t_first + k * interval`` (within half a step;
+    ``t_first`` is the time of the first snapshot, which is always written), so ``writer.snapshot``
+    can be passed as ``sphjax.simulate``'s ``callback`` and called after every chunk.
     """
 
     def __init__(
@@ -120,7 +121,7 @@ class RunWriter:
         self._diagnostics = self._file.create_group("diagnostics")
         self._entries: list[tuple[str, float, int, int]] = []  # (name, time, step, particle count)
         self._last_step: int | None = None
-        self._last_time: float | None = None
+        self._due: float | None = None  # with interval: the time of the next snapshot (s)
         self._closed = False
 
     # -- writing ----------------------------------------------------------------------------
@@ -142,8 +143,8 @@ class RunWriter:
 
         ``diagnostics`` is accepted (and ignored) so that the method can serve as the
         ``callback(state, diagnostics)`` of ``sphjax.simulate``. A state whose step was already
-        written, or (with ``interval``) one less than ``interval`` after the last written, is skipped
-        unless ``force``. Returns whether a snapshot was written.
+        written, or (with ``interval``) one before the next time due, is skipped unless ``force``
+        (after any snapshot the next due time lies at least an interval, less half a step, ahead). Returns whether a snapshot was written.
         """
         del diagnostics
         self._check_open()
@@ -153,10 +154,9 @@ class RunWriter:
         time = float(state.time)
         if step == self._last_step:
             return False
-        if not force and self.interval is not None and self._last_time is not None:
-            # tolerance of a thousandth of a step for the float32 accumulation of time
-            if time < self._last_time + self.interval - 1e-3 * self.config.dt:
-                return False
+        tolerance = 0.5 * self.config.dt
+        if not force and self._due is not None and time < self._due - tolerance:
+            return False
         particles = state.particles
         if particles.dim != self.config.dim:
             raise ValueError(f"state.particles.position: has {particles.dim} columns, config.dim is {self.config.dim}")
@@ -171,7 +171,12 @@ class RunWriter:
         group.create_dataset("kind", data=np.asarray(particles.kind)[active].astype(np.int32))
         group.create_dataset("index", data=np.flatnonzero(active).astype(np.int64))
         self._entries.append((name, time, step, int(active.sum())))
-        self._last_step, self._last_time = step, time
+        self._last_step = step
+        if self.interval is not None:
+            # the next time due on the grid first + k * interval, at least one interval ahead of this one
+            self._due = time + self.interval if self._due is None else self._due
+            while self._due < time + self.interval - tolerance:
+                self._due += self.interval
         self._file.flush()
         return True
 

@@ -126,9 +126,15 @@ def test_xdmf_references_existing_datasets(run):
 def test_interval_skips_snapshots(tmp_path):
     scene = scenes.hydrostatic_tank(spacing=0.1, depth=0.3, width=0.3)
     dt = scene.config.dt
-    with RunWriter(tmp_path / "cadence.h5", scene.config, scene.params, interval=3.5 * dt) as writer:
-        sphjax.simulate(scene.state, scene.params, scene.config, steps=8, chunk=1, callback=writer.snapshot, progress=False)
-    assert [s.step for s in read_snapshots(tmp_path / "cadence.h5")] == [1, 5]
+    with RunWriter(tmp_path / "cadence.h5", scene.config, scene.params, interval=3.7 * dt) as writer:
+        state, _, _ = sphjax.simulate(
+            scene.state, scene.params, scene.config, steps=10, chunk=1, callback=writer.snapshot, progress=False
+        )
+        assert not writer.snapshot(state)  # step 10 is before the next due time, 12.1 dt
+        assert writer.snapshot(state, force=True)
+        assert not writer.snapshot(state, force=True)  # the same step twice is never written
+    # due times 4.7 dt, 8.4 dt, 12.1 dt; a state within half a step of one is written
+    assert [s.step for s in read_snapshots(tmp_path / "cadence.h5")] == [1, 5, 8, 10]
 
 
 def test_bad_input_is_refused(tmp_path):
