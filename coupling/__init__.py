@@ -18,15 +18,14 @@ compiles any of this.  `rollout` and `simulate_bodies` run bodies without fluid.
 """
 
 from coupling.contact import contact_force_and_moment, hertz_stiffness, particle_stiffness
+from coupling.lattice import box_particles, lattice_surface
 from coupling.motion import RigidBodyError, RigidDiagnostics, Trajectory, advance_bodies, rollout, simulate_bodies
 from coupling.rigid import (
     Bodies,
     MassProperties,
     RigidConfig,
     RigidParams,
-    box_particles,
     fluid_force_and_moment,
-    lattice_surface,
     make_bodies,
     mass_properties,
     particle_positions,
@@ -35,8 +34,8 @@ from coupling.rigid import (
     rotation_matrix,
     surface_normals,
     surface_points,
-    validate,
 )
+from coupling.validation import validate
 
 __all__ = [
     "Bodies",

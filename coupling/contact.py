@@ -30,7 +30,9 @@ def hertz_stiffness(radius, young_modulus, poisson_ratio, other_young_modulus, o
     return 4.0 * jnp.sqrt(radius) / 3.0 * effective
 
 
-def particle_stiffness(params: RigidParams, config: RigidConfig) -> tuple[Float[Array, " bodies"], Float[Array, " bodies"]]:
+def particle_stiffness(
+    params: RigidParams, config: RigidConfig
+) -> tuple[Float[Array, " bodies"], Float[Array, " bodies"]]:
     """Per-contact Hertz stiffness of each body's particles against a plane (r = dx/2) and a fixed particle (r = dx/4)."""
     dx = config.particle_spacing
     material = (params.young_modulus, params.poisson_ratio, params.wall_young_modulus, params.wall_poisson_ratio)

@@ -17,7 +17,8 @@ from jaxtyping import Array, Bool, Float, Int
 from tqdm import tqdm
 
 from coupling.contact import contact_force_and_moment, particle_contact
-from coupling.rigid import Bodies, RigidConfig, RigidParams, cross, mass_properties, rotation_matrix, validate
+from coupling.rigid import Bodies, RigidConfig, RigidParams, cross, mass_properties, rotation_matrix
+from coupling.validation import validate
 
 
 class RigidDiagnostics(eqx.Module):

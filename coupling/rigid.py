@@ -18,7 +18,9 @@ import equinox as eqx
 import jax
 import jax.numpy as jnp
 import numpy as np
-from jaxtyping import Array, Bool, Float, Int
+from jaxtyping import Array, Float, Int
+
+from coupling.lattice import lattice_surface
 
 CONCRETE_DENSITY = 2450.0
 CONCRETE_YOUNG_MODULUS = 30.0e9
@@ -174,55 +176,6 @@ class MassProperties(eqx.Module):
 
     mass: Float[Array, " bodies"]
     inertia: Float[Array, "bodies ..."]
-
-
-def box_particles(lower_corner, counts, spacing: float) -> Float[np.ndarray, "particles d"]:
-    """Centres of a box of counts[0] × … × counts[d−1] lattice cells of size dx whose lower corner is given [m].
-
-    The particles sit at lower_corner + (index + ½) dx, so the box they fill spans counts · dx exactly.
-    """
-    lower_corner = np.asarray(lower_corner, dtype=float)
-    axes = [np.arange(count) for count in counts]
-    index = np.stack([grid.ravel() for grid in np.meshgrid(*axes, indexing="ij")], axis=-1)
-    return lower_corner[None, :] + (index + 0.5) * spacing
-
-
-def lattice_surface(
-    positions, body_index, spacing: float
-) -> tuple[Float[np.ndarray, "particles d"], Float[np.ndarray, " particles"]]:
-    """Mark the surface particles of bodies built on a square/cubic lattice of spacing dx.
-
-    A particle is on the surface when one of its 2d lattice neighbours (±dx along an axis) is not a particle
-    of the same body.  Each missing neighbour in direction e contributes a face patch dx^(d−1) e; the sum of a
-    particle's patches gives its area vector, whose length is ΔS [m^(d−1)] and direction the outward normal n.
-    The patches of a closed lattice body sum to zero, so a uniform pressure gives no net force.
-
-    Args:
-        positions: particle positions [m], shape (particles, d), on a lattice of spacing dx.
-        body_index: body of each particle, shape (particles,).
-        spacing: lattice spacing dx [m].
-
-    Returns:
-        (normal, area): unit outward normals (zero for interior particles) and areas ΔS (zero inside).
-    """
-    positions = np.asarray(positions, dtype=float)
-    body_index = np.asarray(body_index, dtype=np.int64)
-    n, d = positions.shape
-    keys = np.rint((positions - positions.min(axis=0)) / spacing).astype(np.int64) + 1
-    span = keys.max(axis=0) + 2
-    strides = np.cumprod(np.concatenate([[1], span[:-1]]))
-    cells = body_index * int(np.prod(span)) + keys @ strides
-    present = np.sort(cells)
-    area_vector = np.zeros((n, d))
-    for axis in range(d):
-        for sign in (-1, 1):
-            neighbour = cells + sign * strides[axis]
-            where = np.searchsorted(present, neighbour).clip(0, n - 1)
-            missing = present[where] != neighbour
-            area_vector[missing, axis] += sign * spacing ** (d - 1)
-    area = np.linalg.norm(area_vector, axis=-1)
-    normal = area_vector / np.where(area > 0.0, area, 1.0)[:, None]
-    return normal, area
 
 
 def make_bodies(
@@ -385,72 +338,3 @@ def fluid_force_and_moment(
         jax.ops.segment_sum(traction, bodies.body_index, num_segments=nb),
         jax.ops.segment_sum(moment, bodies.body_index, num_segments=nb),
     )
-
-
-def validate(bodies: Bodies, params: RigidParams, config: RigidConfig) -> None:
-    """Refuse bad input before compilation (ValueError naming the field and the allowed range).
-
-    Checks: shapes against the config; density, Young's moduli > 0; Poisson's ratios in (−1, 0.5); contact
-    damping ≥ 0; every body has particles; no body particle (a sphere of radius dx/2) overlaps a plane, a fixed
-    particle or a particle of another body at the start (touching is allowed).
-    """
-    d, nb, dx = config.dimension, config.body_count, config.particle_spacing
-    expected = {
-        "density": (nb,),
-        "young_modulus": (nb,),
-        "poisson_ratio": (nb,),
-        "gravity": (d,),
-        "plane_point": (config.plane_count, d),
-        "plane_normal": (config.plane_count, d),
-        "wall_particle_position": (config.wall_particle_count, d),
-    }
-    for name, shape in expected.items():
-        if np.shape(getattr(params, name)) != shape:
-            raise ValueError(f"RigidParams.{name} must have shape {shape}, got {np.shape(getattr(params, name))}")
-    if np.shape(bodies.position) != (nb, d):
-        raise ValueError(f"Bodies.position must have shape {(nb, d)}, got {np.shape(bodies.position)}")
-    for name in ("density", "young_modulus", "wall_young_modulus"):
-        value = np.asarray(getattr(params, name))
-        if not np.all(value > 0.0):
-            raise ValueError(f"RigidParams.{name} must be > 0 (allowed range (0, inf)), got {value.tolist()}")
-    for name in ("poisson_ratio", "wall_poisson_ratio"):
-        value = np.asarray(getattr(params, name))
-        if not np.all((value > -1.0) & (value < 0.5)):
-            raise ValueError(f"RigidParams.{name} must lie in (-1, 0.5), got {value.tolist()}")
-    if not np.asarray(params.contact_damping) >= 0.0:
-        raise ValueError(f"RigidParams.contact_damping must be ≥ 0 s/m, got {float(params.contact_damping)}")
-    if config.plane_count and not np.allclose(np.linalg.norm(np.asarray(params.plane_normal), axis=-1), 1.0):
-        raise ValueError("RigidParams.plane_normal must be non-zero (normals are unit vectors)")
-    index = np.asarray(bodies.body_index)
-    counts = np.bincount(index, minlength=nb)
-    if np.any(counts == 0):
-        raise ValueError(f"Bodies.body_index: bodies {np.flatnonzero(counts == 0).tolist()} have no particles")
-    positions = np.asarray(particle_positions(bodies, config))
-    slack = 1e-9 * dx
-    if config.plane_count:
-        relative = positions[:, None, :] - np.asarray(params.plane_point)[None]
-        gap = np.einsum("pqk,qk->pq", relative, np.asarray(params.plane_normal))
-        overlap = gap < 0.5 * dx - slack
-        if np.any(overlap):
-            particle, plane = np.argwhere(overlap)[0]
-            raise ValueError(
-                f"Bodies: body {index[particle]} overlaps plane {plane} at the start "
-                f"(RigidParams.plane_point/plane_normal; particle gap {gap[particle, plane]:.3g} m < dx/2)"
-            )
-    if config.wall_particle_count:
-        walls = np.asarray(params.wall_particle_position)
-        distance = np.linalg.norm(positions[:, None, :] - walls[None], axis=-1)
-        overlap = distance < dx - slack
-        if np.any(overlap):
-            particle, wall = np.argwhere(overlap)[0]
-            raise ValueError(
-                f"Bodies: body {index[particle]} overlaps fixed particle {wall} at the start "
-                f"(RigidParams.wall_particle_position; distance {distance[particle, wall]:.3g} m < dx)"
-            )
-    if nb > 1:
-        for body in range(nb - 1):
-            mine, others = positions[index == body], positions[index > body]
-            distance = np.linalg.norm(mine[:, None, :] - others[None], axis=-1)
-            if np.any(distance < dx - slack):
-                other = index[index > body][np.argwhere(distance < dx - slack)[0][1]]
-                raise ValueError(f"Bodies: body {body} overlaps body {other} at the start (particles closer than dx)")

@@ -24,9 +24,9 @@ import numpy as np
 from scipy.integrate import solve_ivp
 
 matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
+import matplotlib.pyplot as plt
 
-from coupling import (  # noqa: E402
+from coupling import (
     RigidConfig,
     box_particles,
     make_bodies,
@@ -44,9 +44,15 @@ DIAGNOSTICS = ("contact_force", "contact_moment", "contact_impulse", "indentatio
 
 def build(dimension: int, spacing: float, height: float, relative_tolerance: float):
     """Block, plate, parameters and the analytic Hertz impact for a drop from `height` [m] (gap above the plate)."""
-    counts = tuple(int(round(side / spacing)) for side in BLOCK_SIZE[dimension])
-    config = RigidConfig(dimension=dimension, body_count=1, particle_spacing=spacing, plane_count=1,
-                         relative_tolerance=relative_tolerance, absolute_tolerance=1e-3 * relative_tolerance)
+    counts = tuple(round(side / spacing) for side in BLOCK_SIZE[dimension])
+    config = RigidConfig(
+        dimension=dimension,
+        body_count=1,
+        particle_spacing=spacing,
+        plane_count=1,
+        relative_tolerance=relative_tolerance,
+        absolute_tolerance=1e-3 * relative_tolerance,
+    )
     lower = np.zeros(dimension)
     lower[-1] = height
     positions = box_particles(lower, counts, spacing)
@@ -87,13 +93,24 @@ def _reference_with_gravity(mass, stiffness, gravity, speed):
 
     separation.terminal, separation.direction = True, -1
     horizon = 20.0 * (mass / stiffness) ** 0.4 * speed ** (-0.2)
-    solution = solve_ivp(oscillator, (0.0, horizon), [0.0, speed], events=separation, rtol=1e-11, atol=1e-16,
-                         dense_output=True, first_step=1e-3 * horizon / 20.0)
+    solution = solve_ivp(
+        oscillator,
+        (0.0, horizon),
+        [0.0, speed],
+        events=separation,
+        rtol=1e-11,
+        atol=1e-16,
+        dense_output=True,
+        first_step=1e-3 * horizon / 20.0,
+    )
     (time_end,) = solution.t_events[0][-1:]
     samples = solution.sol(np.linspace(0.0, time_end, 20001))[0]
     deepest = samples.max()
-    return {"gravity_max_indentation": deepest, "gravity_peak_force": stiffness * deepest**1.5,
-            "gravity_contact_time": time_end}
+    return {
+        "gravity_max_indentation": deepest,
+        "gravity_peak_force": stiffness * deepest**1.5,
+        "gravity_contact_time": time_end,
+    }
 
 
 def measure(trajectory, dt: float) -> dict:
@@ -133,9 +150,13 @@ def momentum_check(trajectory, analytic, initial_height) -> dict:
     velocity = np.asarray(trajectory.velocity[-1, 0], dtype=float)
     rise = float(trajectory.position[-1, 0, -1]) - initial_height
     energy = 0.5 * mass * velocity @ velocity + mass * gravity * rise
-    return {"contact_impulse": impulse, "contact_impulse_reference": reference,
-            "contact_impulse_error": impulse / reference - 1.0, "energy_error": energy / (0.5 * mass * speed**2),
-            "max_substeps_per_step": int(np.max(trajectory.diagnostics.substeps))}
+    return {
+        "contact_impulse": impulse,
+        "contact_impulse_reference": reference,
+        "contact_impulse_error": impulse / reference - 1.0,
+        "energy_error": energy / (0.5 * mass * speed**2),
+        "max_substeps_per_step": int(np.max(trajectory.diagnostics.substeps)),
+    }
 
 
 def run(dimension, spacing, height, relative_tolerance, *, dt=None, out=None, progress=True):
@@ -169,8 +190,16 @@ def run(dimension, spacing, height, relative_tolerance, *, dt=None, out=None, pr
             handle[name][first : first + length] = source
 
     clock = time.perf_counter()
-    _, trajectory = simulate_bodies(bodies, params, config, dt=dt, steps=steps, chunk_steps=1000,
-                                    progress=progress, on_chunk=write if handle is not None else None)
+    _, trajectory = simulate_bodies(
+        bodies,
+        params,
+        config,
+        dt=dt,
+        steps=steps,
+        chunk_steps=1000,
+        progress=progress,
+        on_chunk=write if handle is not None else None,
+    )
     wall = time.perf_counter() - clock
     if handle is not None:
         handle.close()
@@ -182,9 +211,19 @@ def run(dimension, spacing, height, relative_tolerance, *, dt=None, out=None, pr
             errors[key] = measured[key] / analytic[key] - 1.0
             errors[f"gravity_{key}"] = measured[key] / analytic[f"gravity_{key}"] - 1.0
         errors["restitution"] = measured["restitution"] - 1.0
-    summary = {"dimension": dimension, "spacing": spacing, "height": height, "relative_tolerance": relative_tolerance,
-               "dt": dt, "resolved": resolved, "steps": steps, "wall_time_s": wall, "analytic": analytic,
-               "measured": measured, "relative_error": errors}
+    summary = {
+        "dimension": dimension,
+        "spacing": spacing,
+        "height": height,
+        "relative_tolerance": relative_tolerance,
+        "dt": dt,
+        "resolved": resolved,
+        "steps": steps,
+        "wall_time_s": wall,
+        "analytic": analytic,
+        "measured": measured,
+        "relative_error": errors,
+    }
     return summary, trajectory
 
 
@@ -221,18 +260,23 @@ def sweep(dimension, height):
     """Two markdown tables: finely sampled impacts against the spacing, and impacts inside one 1 ms fluid step
     against the diffrax tolerance."""
     rows = []
-    print("| dx [m] | N | δ_max [µm] | T_c [ms] | δ_max err | F_max err | T_c err | δ_max err (g) | F_max err (g) "
-          "| T_c err (g) | e − 1 | steps | wall [s] |")
+    print(
+        "| dx [m] | N | δ_max [µm] | T_c [ms] | δ_max err | F_max err | T_c err | δ_max err (g) | F_max err (g) "
+        "| T_c err (g) | e − 1 | steps | wall [s] |"
+    )
     print("|" + "---|" * 13)
     for spacing in (0.1, 0.05, 0.025):
         summary, _ = run(dimension, spacing, height, 1e-6, progress=False)
         rows.append(summary)
         error, analytic = summary["relative_error"], summary["analytic"]
-        print(f"| {spacing} | {analytic['contact_particles']} | {1e6 * analytic['max_indentation']:.2f} | "
-              f"{1e3 * analytic['contact_time']:.4f} | {error['max_indentation']:+.1e} | {error['peak_force']:+.1e} | "
-              f"{error['contact_time']:+.1e} | {error['gravity_max_indentation']:+.1e} | "
-              f"{error['gravity_peak_force']:+.1e} | {error['gravity_contact_time']:+.1e} | "
-              f"{error['restitution']:+.1e} | {summary['steps']} | {summary['wall_time_s']:.1f} |", flush=True)
+        print(
+            f"| {spacing} | {analytic['contact_particles']} | {1e6 * analytic['max_indentation']:.2f} | "
+            f"{1e3 * analytic['contact_time']:.4f} | {error['max_indentation']:+.1e} | {error['peak_force']:+.1e} | "
+            f"{error['contact_time']:+.1e} | {error['gravity_max_indentation']:+.1e} | "
+            f"{error['gravity_peak_force']:+.1e} | {error['gravity_contact_time']:+.1e} | "
+            f"{error['restitution']:+.1e} | {summary['steps']} | {summary['wall_time_s']:.1f} |",
+            flush=True,
+        )
     print()
     print("| rtol | Δt [ms] | impulse err | energy err | substeps in the impact step | steps | wall [s] |")
     print("|" + "---|" * 7)
@@ -240,9 +284,12 @@ def sweep(dimension, height):
         summary, _ = run(dimension, 0.05, height, tolerance, dt=1e-3, progress=False)
         rows.append(summary)
         error = summary["relative_error"]
-        print(f"| {tolerance:.0e} | 1 | {error['contact_impulse']:+.1e} | {error['energy']:+.1e} | "
-              f"{summary['measured']['max_substeps_per_step']} | {summary['steps']} | "
-              f"{summary['wall_time_s']:.1f} |", flush=True)
+        print(
+            f"| {tolerance:.0e} | 1 | {error['contact_impulse']:+.1e} | {error['energy']:+.1e} | "
+            f"{summary['measured']['max_substeps_per_step']} | {summary['steps']} | "
+            f"{summary['wall_time_s']:.1f} |",
+            flush=True,
+        )
     return rows
 
 
@@ -268,17 +315,27 @@ def main(argv=None):
         result, trajectory = run(args.dimension, args.spacing, args.height, args.rtol, out=args.out)
         plot(result, trajectory, args.out / "hertz_drop.png")
         measured, analytic, error = result["measured"], result["analytic"], result["relative_error"]
-        print(f"max indentation  {measured['max_indentation']:.6e} m  (Hertz {analytic['max_indentation']:.6e}, "
-              f"error {error['max_indentation']:+.2e})")
-        print(f"peak force       {measured['peak_force']:.6e}    (Hertz {analytic['peak_force']:.6e}, "
-              f"error {error['peak_force']:+.2e})")
-        print(f"contact time     {measured['contact_time']:.6e} s  (Hertz {analytic['contact_time']:.6e}, "
-              f"error {error['contact_time']:+.2e})")
-        print(f"with gravity during contact (1-DOF reference): errors δ_max {error['gravity_max_indentation']:+.2e}, "
-              f"F_max {error['gravity_peak_force']:+.2e}, contact time {error['gravity_contact_time']:+.2e}")
+        print(
+            f"max indentation  {measured['max_indentation']:.6e} m  (Hertz {analytic['max_indentation']:.6e}, "
+            f"error {error['max_indentation']:+.2e})"
+        )
+        print(
+            f"peak force       {measured['peak_force']:.6e}    (Hertz {analytic['peak_force']:.6e}, "
+            f"error {error['peak_force']:+.2e})"
+        )
+        print(
+            f"contact time     {measured['contact_time']:.6e} s  (Hertz {analytic['contact_time']:.6e}, "
+            f"error {error['contact_time']:+.2e})"
+        )
+        print(
+            f"with gravity during contact (1-DOF reference): errors δ_max {error['gravity_max_indentation']:+.2e}, "
+            f"F_max {error['gravity_peak_force']:+.2e}, contact time {error['gravity_contact_time']:+.2e}"
+        )
         print(f"restitution      {measured['restitution']:.6f}")
-        print(f"contact impulse  error {error['contact_impulse']:+.2e} against 2 m v0 + m g T_c; "
-              f"energy after the bounce {error['energy']:+.2e} of the impact energy")
+        print(
+            f"contact impulse  error {error['contact_impulse']:+.2e} against 2 m v0 + m g T_c; "
+            f"energy after the bounce {error['energy']:+.2e} of the impact energy"
+        )
         print(f"wall time        {result['wall_time_s']:.1f} s for {result['steps']} steps; output in {args.out}")
     if args.json is not None:
         args.json.parent.mkdir(parents=True, exist_ok=True)

@@ -16,11 +16,13 @@ VELOCITY = np.array([0.3, -0.2, 0.5])
 
 @pytest.fixture(scope="module")
 def flight():
-    config = RigidConfig(dimension=3, body_count=1, particle_spacing=SPACING, relative_tolerance=1e-7,
-                         absolute_tolerance=1e-9)
+    config = RigidConfig(
+        dimension=3, body_count=1, particle_spacing=SPACING, relative_tolerance=1e-7, absolute_tolerance=1e-9
+    )
     positions = box_particles([0.0, 0.0, 0.0], (7, 5, 3), SPACING)
-    bodies = make_bodies(positions, np.zeros(len(positions), int), config, velocity=VELOCITY[None],
-                         angular_velocity=BODY_OMEGA[None])
+    bodies = make_bodies(
+        positions, np.zeros(len(positions), int), config, velocity=VELOCITY[None], angular_velocity=BODY_OMEGA[None]
+    )
     params = rigid_params(config, gravity=[0.0, 0.0, 0.0])
     final, trajectory = rollout(bodies, params, config, dt=STEP, steps=STEPS)
     inertia = np.asarray(mass_properties(bodies, params, config).inertia[0])
@@ -42,8 +44,9 @@ def test_free_flight_conserves_momenta_and_kinetic_energy(flight):
     omega, rotation = _body_frame_omega(trajectory)
     world_momentum = np.einsum("tij,jk,tk->ti", rotation, inertia, omega)
     initial_momentum = inertia @ BODY_OMEGA
-    np.testing.assert_allclose(world_momentum, np.tile(initial_momentum, (STEPS, 1)),
-                               atol=1e-5 * np.linalg.norm(initial_momentum))
+    np.testing.assert_allclose(
+        world_momentum, np.tile(initial_momentum, (STEPS, 1)), atol=1e-5 * np.linalg.norm(initial_momentum)
+    )
     energy = 0.5 * np.einsum("ti,ij,tj->t", omega, inertia, omega) + 0.5 * mass * VELOCITY @ VELOCITY
     initial_energy = 0.5 * BODY_OMEGA @ inertia @ BODY_OMEGA + 0.5 * mass * VELOCITY @ VELOCITY
     np.testing.assert_allclose(energy, initial_energy, rtol=1e-5)
@@ -74,7 +77,7 @@ def test_asymmetric_body_follows_the_jacobi_elliptic_solution(flight):
 
 
 def test_quaternion_stays_unit(flight):
-    _, final, trajectory, _, _ = flight
+    _, _, trajectory, _, _ = flight
     norms = np.linalg.norm(np.asarray(trajectory.orientation[:, 0]), axis=-1)
     np.testing.assert_allclose(norms, 1.0, atol=1e-6)
     assert float(jnp.max(trajectory.diagnostics.quaternion_norm_error)) < 1e-6

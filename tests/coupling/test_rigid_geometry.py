@@ -53,9 +53,11 @@ def test_lattice_box_has_the_mass_and_inertia_of_the_continuous_box(dimension, c
 def test_particles_follow_the_rigid_motion_and_their_velocity_is_its_rate():
     config, bodies = _box(3, (4, 3, 2))
     quaternion = jnp.array([[0.9, 0.1, -0.3, 0.2]])
-    bodies = eqx.tree_at(lambda b: (b.orientation, b.velocity, b.angular_velocity), bodies,
-                         (quaternion / jnp.linalg.norm(quaternion), jnp.array([[0.3, -0.2, 0.1]]),
-                          jnp.array([[0.5, -1.0, 2.0]])))
+    bodies = eqx.tree_at(
+        lambda b: (b.orientation, b.velocity, b.angular_velocity),
+        bodies,
+        (quaternion / jnp.linalg.norm(quaternion), jnp.array([[0.3, -0.2, 0.1]]), jnp.array([[0.5, -1.0, 2.0]])),
+    )
     positions = np.asarray(particle_positions(bodies, config))
     pairwise = np.linalg.norm(positions[:, None] - positions[None], axis=-1)
     reference = np.asarray(bodies.offset)
@@ -68,8 +70,9 @@ def test_particles_follow_the_rigid_motion_and_their_velocity_is_its_rate():
         w1, v1 = turn[0], turn[1:]
         w2, v2 = bodies.orientation[0, 0], bodies.orientation[0, 1:]
         product = jnp.concatenate([(w1 * w2 - v1 @ v2)[None], w1 * v2 + w2 * v1 + jnp.cross(v1, v2)])
-        state = eqx.tree_at(lambda b: (b.position, b.orientation), bodies,
-                            (bodies.position + time * bodies.velocity, product[None]))
+        state = eqx.tree_at(
+            lambda b: (b.position, b.orientation), bodies, (bodies.position + time * bodies.velocity, product[None])
+        )
         return particle_positions(state, config)
 
     rate = jax.jacfwd(moved)(0.0)
@@ -152,8 +155,13 @@ def _touching_config_and_bodies():
 def test_bad_material_parameters_are_refused(field, value, message):
     config, positions, index = _touching_config_and_bodies()
     bodies = make_bodies(positions, index, config)
-    params = rigid_params(config, plane_point=[[0.0, -1.0]], plane_normal=[[0.0, 1.0]],
-                          wall_particle_position=[[5.0, 5.0]], **{field: value})
+    params = rigid_params(
+        config,
+        plane_point=[[0.0, -1.0]],
+        plane_normal=[[0.0, 1.0]],
+        wall_particle_position=[[5.0, 5.0]],
+        **{field: value},
+    )
     with pytest.raises(ValueError, match=message):
         validate(bodies, params, config)
 
@@ -161,8 +169,13 @@ def test_bad_material_parameters_are_refused(field, value, message):
 def test_good_input_passes_and_touching_is_allowed():
     config, positions, index = _touching_config_and_bodies()
     bodies = make_bodies(positions, index, config)
-    validate(bodies, rigid_params(config, plane_point=[[0.0, 0.0]], plane_normal=[[0.0, 1.0]],
-                                  wall_particle_position=[[1.35, 0.05]]), config)
+    validate(
+        bodies,
+        rigid_params(
+            config, plane_point=[[0.0, 0.0]], plane_normal=[[0.0, 1.0]], wall_particle_position=[[1.35, 0.05]]
+        ),
+        config,
+    )
 
 
 @pytest.mark.parametrize(
@@ -178,8 +191,9 @@ def test_bodies_overlapping_at_the_start_are_refused(plane_y, wall, shift, messa
     positions = positions.copy()
     positions[index == 1, 0] -= shift
     bodies = make_bodies(positions, index, config)
-    params = rigid_params(config, plane_point=[[0.0, plane_y]], plane_normal=[[0.0, 1.0]],
-                          wall_particle_position=[wall])
+    params = rigid_params(
+        config, plane_point=[[0.0, plane_y]], plane_normal=[[0.0, 1.0]], wall_particle_position=[wall]
+    )
     with pytest.raises(ValueError, match=message):
         validate(bodies, params, config)
 

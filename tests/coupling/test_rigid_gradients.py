@@ -20,12 +20,25 @@ STEPS = 60
 @pytest.fixture(scope="module")
 def derivatives():
     with jax.enable_x64(True):
-        config = RigidConfig(dimension=2, body_count=1, particle_spacing=SPACING, plane_count=1,
-                             relative_tolerance=1e-10, absolute_tolerance=1e-13, max_substeps=8192)
+        config = RigidConfig(
+            dimension=2,
+            body_count=1,
+            particle_spacing=SPACING,
+            plane_count=1,
+            relative_tolerance=1e-10,
+            absolute_tolerance=1e-13,
+            max_substeps=8192,
+        )
         positions = box_particles([0.0, 0.01], (4, 2), SPACING)
         bodies = make_bodies(positions, np.zeros(len(positions), int), config, angular_velocity=[0.6])
-        params = rigid_params(config, density=600.0, young_modulus=1e7, contact_damping=0.2, plane_point=[[0.0, 0.0]],
-                              plane_normal=[[0.0, 1.0]])
+        params = rigid_params(
+            config,
+            density=600.0,
+            young_modulus=1e7,
+            contact_damping=0.2,
+            plane_point=[[0.0, 0.0]],
+            plane_normal=[[0.0, 1.0]],
+        )
         inputs = {
             "density": jnp.array(600.0),
             "force": jnp.array([30.0, 50.0]),
@@ -36,8 +49,9 @@ def derivatives():
         def displacement(inputs):
             state = eqx.tree_at(lambda b: b.velocity, bodies, inputs["velocity"][None])
             varied = eqx.tree_at(lambda p: p.density, params, inputs["density"][None])
-            final, trajectory = rollout(state, varied, config, dt=STEP, steps=STEPS,
-                                        external_force=inputs["force"][None], checkpoint=True)
+            final, trajectory = rollout(
+                state, varied, config, dt=STEP, steps=STEPS, external_force=inputs["force"][None], checkpoint=True
+            )
             moved = jnp.concatenate([final.position[0] - bodies.position[0], final.orientation - bodies.orientation])
             return moved, trajectory.diagnostics
 

@@ -63,8 +63,13 @@ def _flat_block(dimension, obstacle, *, damping=0.0, relative_tolerance=1e-6, ma
         stiffness /= SPACING
     mass = float(mass_properties(bodies, params, config).mass[0])
     deepest = (5.0 * mass * speed**2 / (4.0 * stiffness)) ** 0.4
-    analytic = {"indentation": deepest, "force": stiffness * deepest**1.5,
-                "time": CONTACT_TIME_FACTOR * deepest / speed, "stiffness": stiffness, "mass": mass}
+    analytic = {
+        "indentation": deepest,
+        "force": stiffness * deepest**1.5,
+        "time": CONTACT_TIME_FACTOR * deepest / speed,
+        "stiffness": stiffness,
+        "mass": mass,
+    }
     lift = np.zeros(dimension)
     lift[-1] = 0.05 * deepest
     bodies = eqx.tree_at(lambda b: b.position, bodies, bodies.position + jnp.asarray(lift)[None])
@@ -137,10 +142,13 @@ def test_damped_impact_matches_the_single_degree_of_freedom_model():
         force = stiffness * max(depth, 0.0) ** 1.5 * (1.0 + damping * rate)
         return [rate, -max(force, 0.0) / mass]
 
-    separation = lambda _, state: state[0] + 1e-12  # noqa: E731
+    def separation(_, state):
+        return state[0] + 1e-12
+
     separation.terminal, separation.direction = True, -1
-    reference = solve_ivp(oscillator, (0.0, 10 * analytic["time"]), [1e-12, SPEED], events=separation,
-                          rtol=1e-10, atol=1e-14)
+    reference = solve_ivp(
+        oscillator, (0.0, 10 * analytic["time"]), [1e-12, SPEED], events=separation, rtol=1e-10, atol=1e-14
+    )
     exact = -reference.y[1, -1] / SPEED
     assert abs(restitution - exact) < 1e-3
     assert restitution < 0.9
@@ -158,8 +166,11 @@ def test_tilted_frictionless_impact_conserves_energy_and_tangential_momentum(dim
     velocity[0], velocity[-1] = 0.4, -SPEED
     lift = np.zeros(dimension)
     lift[-1] = 0.1
-    tilted = eqx.tree_at(lambda b: (b.orientation, b.position, b.velocity), bodies,
-                         (orientation, bodies.position + jnp.asarray(lift)[None], jnp.asarray(velocity)[None]))
+    tilted = eqx.tree_at(
+        lambda b: (b.orientation, b.position, b.velocity),
+        bodies,
+        (orientation, bodies.position + jnp.asarray(lift)[None], jnp.asarray(velocity)[None]),
+    )
     mass = analytic["mass"]
     inertia = np.asarray(mass_properties(tilted, params, config).inertia[0], dtype=float)
     _, trajectory = rollout(tilted, params, config, dt=2e-3, steps=150)
@@ -244,8 +255,9 @@ def test_impact_at_twenty_metres_per_second_inside_one_millisecond_step_is_elast
 def test_block_released_touching_the_bed_peaks_at_two_and_a_half_times_its_weight(x64):
     # float64: the indentation is a few micrometres, below float32's resolution of the block's position
     bodies, params, config, analytic = _flat_block(2, "plane")
-    resting = eqx.tree_at(lambda b: (b.position, b.velocity), bodies,
-                          (bodies.position.at[0, -1].set(1.5 * SPACING), jnp.zeros((1, 2))))
+    resting = eqx.tree_at(
+        lambda b: (b.position, b.velocity), bodies, (bodies.position.at[0, -1].set(1.5 * SPACING), jnp.zeros((1, 2)))
+    )
     params = eqx.tree_at(lambda p: p.gravity, params, jnp.array([0.0, -9.81]))
     weight = analytic["mass"] * 9.81
     deepest = (2.5 * weight / analytic["stiffness"]) ** (2.0 / 3.0)

@@ -34,7 +34,7 @@ STEPS = 1000
 @pytest.fixture(scope="module")
 def floating():
     config = RigidConfig(dimension=2, body_count=1, particle_spacing=SPACING)
-    counts = (int(round(WIDTH / SPACING)), int(round(HEIGHT / SPACING)))
+    counts = (round(WIDTH / SPACING), round(HEIGHT / SPACING))
     positions = box_particles([0.0, 0.0], counts, SPACING)
     bodies = make_bodies(positions, np.zeros(len(positions), int), config)
     params = rigid_params(config, density=BODY)
@@ -48,8 +48,9 @@ def floating():
     run = jax.jit(lambda state: jax.lax.scan(fluid_step, state, None, length=STEPS)[1])
 
     def start(centre_height, angle):
-        return eqx.tree_at(lambda b: (b.position, b.orientation), bodies,
-                           (jnp.array([[1.0, centre_height]]), jnp.array([angle])))
+        return eqx.tree_at(
+            lambda b: (b.position, b.orientation), bodies, (jnp.array([[1.0, centre_height]]), jnp.array([angle]))
+        )
 
     return run, start
 
