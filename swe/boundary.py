@@ -96,13 +96,12 @@ def has_sponge(boundaries: Boundaries, grid: Grid) -> bool:
     return any(getattr(boundaries, side) == SPONGE for side in sides)
 
 
-def edge_fluxes(kind_low: str, kind_high: str, elevation, celerity, wet):
-    """Fluxes (m²/s) through the two outer faces of an axis (the last axis of the arrays).
-
-    A wall passes nothing; an open or sponge edge lets a long wave leave, ``M = ± c eta`` with the
-    celerity ``c`` (m/s) of the adjacent cell (zero there when it is dry).
-    """
-    zero = jnp.zeros_like(elevation[..., 0])
-    low = zero if kind_low == WALL else jnp.where(wet[..., 0], -celerity[..., 0] * elevation[..., 0], 0.0)
-    high = zero if kind_high == WALL else jnp.where(wet[..., -1], celerity[..., -1] * elevation[..., -1], 0.0)
-    return low, high
+def edge_velocity(kind: str, sign: float, elevation, total_depth, gravity: float, minimum_depth: float):
+    """Velocity (m/s) on an outer face: zero at a wall; at an open or sponge edge the outgoing long wave
+    ``u = sign * eta * sqrt(g / D)`` of the adjacent cell (zero there when it is dry); ``sign`` is -1 on the
+    low (west, south) edge and +1 on the high one."""
+    if kind == WALL:
+        return jnp.zeros_like(elevation)
+    wet = total_depth > minimum_depth
+    safe = jnp.where(wet, total_depth, 1.0)
+    return jnp.where(wet, sign * elevation * jnp.sqrt(gravity / safe), 0.0)

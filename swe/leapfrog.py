@@ -27,7 +27,7 @@ import jax.numpy as jnp
 import numpy as np
 from jaxtyping import Array, Float, Int
 
-from swe.boundary import Boundaries, edge_fluxes, has_sponge, sponge_factors
+from swe.boundary import Boundaries, edge_velocity, has_sponge, sponge_factors
 from swe.grid import Grid, config_from_mapping
 
 
@@ -187,7 +187,7 @@ def initial_state(
         elevation=eta,
         velocity_x=velocity_x,
         velocity_y=zeros_y,
-        flux_x=velocity_x * _face_depth(config, eta, depth, velocity_x),
+        flux_x=velocity_x * _face_depth(config, eta, depth, velocity_x, X_AXIS),
         flux_y=zeros_y,
         maximum_elevation=eta,
     )
@@ -196,68 +196,102 @@ def initial_state(
     return state
 
 
-def _face_depth(config, eta, depth, velocity):
-    """Depth (m) carrying the flux through every face of the last axis: the upwind water level over the
+class _Axis:
+    """Slices along one array axis: the faces or cells below, above and inside, and the two ends."""
+
+    def __init__(self, axis: int):
+        self.axis = axis
+
+    def part(self, array, start, stop):
+        stop = array.shape[self.axis] + stop if stop <= 0 else stop
+        return jax.lax.slice_in_dim(array, start, stop, axis=self.axis)
+
+    def low(self, array):
+        return self.part(array, 0, -1)
+
+    def high(self, array):
+        return self.part(array, 1, 0)
+
+    def inner(self, array):
+        return self.part(array, 1, -1)
+
+    def first(self, array):
+        return self.part(array, 0, 1 - array.shape[self.axis])
+
+    def last(self, array):
+        return self.part(array, array.shape[self.axis] - 1, 0)
+
+    def join(self, first, interior, last):
+        return jnp.concatenate([first, interior, last], axis=self.axis)
+
+    def pad_edge(self, array):
+        width = [(0, 0)] * array.ndim
+        width[self.axis] = (1, 1)
+        return jnp.pad(array, width, mode="edge")
+
+
+def _face_depth(config, eta, depth, velocity, along: _Axis):
+    """Depth (m) carrying the flux through every face along ``along``: the upwind water level over the
     higher bottom (nonlinear), or the mean still-water depth (linear); edge faces take the adjacent cell's."""
     dmin = config.minimum_depth
     if config.nonlinear:
         total = jnp.maximum(depth + eta, 0.0)
-        eta_low, eta_high = eta[:, :-1], eta[:, 1:]
-        inner = velocity[:, 1:-1]
+        eta_low, eta_high = along.low(eta), along.high(eta)
+        inner = along.inner(velocity)
         level = jnp.where(inner > 0, eta_low, jnp.where(inner < 0, eta_high, jnp.maximum(eta_low, eta_high)))
-        interior = jnp.maximum(level + jnp.minimum(depth[:, :-1], depth[:, 1:]), 0.0)
+        interior = jnp.maximum(level + jnp.minimum(along.low(depth), along.high(depth)), 0.0)
     else:
         total = jnp.where(depth > dmin, depth, 0.0)
-        interior = jnp.where((depth[:, :-1] > dmin) & (depth[:, 1:] > dmin), 0.5 * (depth[:, :-1] + depth[:, 1:]), 0.0)
-    return jnp.concatenate([total[:, :1], interior, total[:, -1:]], axis=1)
+        low, high = along.low(depth), along.high(depth)
+        interior = jnp.where((low > dmin) & (high > dmin), 0.5 * (low + high), 0.0)
+    return along.join(along.first(total), interior, along.last(total))
 
 
-def _advection(velocity, flux, across_flux, mean_depth, spacing, across_spacing, two_dimensional):
-    """Upwind advection ``u du/dx + v du/dy`` (m/s²) at the interior faces of the last axis, after Stelling &
+def _advection(velocity, flux, across_flux, mean_depth, spacing, across_spacing, along: _Axis, across: _Axis | None):
+    """Upwind advection ``u du/dx + v du/dy`` (m/s²) at the interior faces along ``along``, after Stelling &
     Duinmeijer (2003): where the flow slows down along itself the momentum-conserving form
     ``(d(q u*)/dx - u dq/dx) / D`` (cell-mean flux ``q``, upwind face velocity ``u*``), so bores move at the
     right speed; where it speeds up the energy-head form ``d(u²/2)/dx``, so a front running onto dry land
-    is not held back. Across the flow the momentum-conserving form is used."""
-    inner = velocity[:, 1:-1]
-    upstream = jnp.where(inner >= 0, velocity[:, :-2], velocity[:, 2:])
+    is not held back. Across the flow (``across``, None for a transect) the momentum-conserving form is used."""
+    inner = along.inner(velocity)
+    upstream = jnp.where(inner >= 0, along.part(velocity, 0, -2), along.part(velocity, 2, 0))
     direction = jnp.where(inner >= 0, 1.0, -1.0)
     energy = direction * 0.5 * (inner * inner - upstream * upstream) / spacing
-    discharge = 0.5 * (flux[:, :-1] + flux[:, 1:])
-    carried = discharge * jnp.where(discharge >= 0, velocity[:, :-1], velocity[:, 1:])
-    momentum = ((carried[:, 1:] - carried[:, :-1]) - inner * (discharge[:, 1:] - discharge[:, :-1])) / (spacing * mean_depth)
-    result = jnp.where(inner * inner > upstream * upstream, energy, momentum)
-    if two_dimensional:
-        across_discharge = 0.5 * (across_flux[:, :-1] + across_flux[:, 1:])
-        padded = jnp.pad(inner, ((1, 1), (0, 0)), mode="edge")
-        carried = across_discharge * jnp.where(across_discharge >= 0, padded[:-1], padded[1:])
-        cross = (carried[1:] - carried[:-1]) - inner * (across_discharge[1:] - across_discharge[:-1])
+    discharge = 0.5 * (along.low(flux) + along.high(flux))
+    carried = discharge * jnp.where(discharge >= 0, along.low(velocity), along.high(velocity))
+    change = (along.high(carried) - along.low(carried)) - inner * (along.high(discharge) - along.low(discharge))
+    result = jnp.where(inner * inner > upstream * upstream, energy, change / (spacing * mean_depth))
+    if across is not None:
+        across_discharge = 0.5 * (along.low(across_flux) + along.high(across_flux))
+        padded = across.pad_edge(inner)
+        carried = across_discharge * jnp.where(across_discharge >= 0, across.low(padded), across.high(padded))
+        cross = (across.high(carried) - across.low(carried)) - inner * (across.high(across_discharge) - across.low(across_discharge))
         result = result + cross / (across_spacing * mean_depth)
     return result
 
 
-def _momentum(config, eta, depth, manning, velocity, flux, across_velocity, across_flux, spacing, across_spacing, two_dimensional):
-    """New velocities (m/s) at the interior faces of the last axis, shape ``(a, b - 1)`` for cells ``(a, b)``;
-    ``velocity``/``flux`` are the old values on these faces, ``across_*`` those on the other faces."""
+def _momentum(config, eta, depth, manning, velocity, flux, across_velocity, across_flux, spacing, across_spacing, along, across):
+    """New velocities (m/s) at the interior faces along ``along``; ``velocity``/``flux`` are the old values
+    on these faces, ``across_*`` those on the faces of the other axis (``across`` None for a transect)."""
     g, dt, dmin = config.gravity, config.time_step, config.minimum_depth
-    carrying = _face_depth(config, eta, depth, velocity)[:, 1:-1]
+    carrying = along.inner(_face_depth(config, eta, depth, velocity, along))
     active = carrying > dmin
-    old = velocity[:, 1:-1]
+    old = along.inner(velocity)
     if config.nonlinear:
         total = jnp.maximum(depth + eta, 0.0)
-        mean_depth = jnp.maximum(0.5 * (total[:, :-1] + total[:, 1:]), dmin)
+        mean_depth = jnp.maximum(0.5 * (along.low(total) + along.high(total)), dmin)
     else:
         mean_depth = carrying
     mean_depth = jnp.where(active, mean_depth, 1.0)
-    tendency = g * (eta[:, 1:] - eta[:, :-1]) / spacing
+    tendency = g * (along.high(eta) - along.low(eta)) / spacing
     if config.nonlinear:
-        tendency = tendency + _advection(velocity, flux, across_flux, mean_depth, spacing, across_spacing, two_dimensional)
+        tendency = tendency + _advection(velocity, flux, across_flux, mean_depth, spacing, across_spacing, along, across)
     new = old - dt * tendency
     if config.friction:
         speed_squared = old * old
-        if two_dimensional:
-            mean_across = 0.25 * (
-                across_velocity[:-1, :-1] + across_velocity[:-1, 1:] + across_velocity[1:, :-1] + across_velocity[1:, 1:]
-            )
+        if across is not None:
+            low, high = across.low(across_velocity), across.high(across_velocity)
+            mean_across = 0.25 * (along.low(low) + along.high(low) + along.low(high) + along.high(high))
             speed_squared = speed_squared + mean_across * mean_across
         moving = speed_squared > 0
         speed = jnp.where(moving, jnp.sqrt(jnp.where(moving, speed_squared, 1.0)), 0.0)
@@ -265,14 +299,14 @@ def _momentum(config, eta, depth, manning, velocity, flux, across_velocity, acro
     return jnp.where(active, new, 0.0)
 
 
-def _with_edges(config, interior, eta, depth, low_kind, high_kind):
-    """Interior velocities with the two outer faces of the last axis attached."""
+def _with_edges(config, interior, eta, depth, low_kind, high_kind, along: _Axis):
+    """Interior velocities with the two outer faces along ``along`` attached (walls, radiating edges)."""
     total = depth + eta if config.nonlinear else depth
-    wet = total > config.minimum_depth
-    safe = jnp.where(wet, total, 1.0)
-    celerity = jnp.sqrt(config.gravity * jnp.where(wet, total, 0.0))
-    low, high = edge_fluxes(low_kind, high_kind, eta, celerity, wet)
-    return jnp.concatenate([(low / safe[:, 0])[:, None], interior, (high / safe[:, -1])[:, None]], axis=1)
+    first_total, last_total = along.first(total), along.last(total)
+    speeds = []
+    for kind, sign, end_total, end_eta in ((low_kind, -1.0, first_total, along.first(eta)), (high_kind, 1.0, last_total, along.last(eta))):
+        speeds.append(edge_velocity(kind, sign, end_eta, end_total, config.gravity, config.minimum_depth))
+    return along.join(speeds[0], interior, speeds[1])
 
 
 def _limit_outflow(config, total, flux_x, flux_y, two_dimensional):
@@ -290,6 +324,9 @@ def _limit_outflow(config, total, flux_x, flux_y, two_dimensional):
         factor_y = jnp.pad(factor, ((1, 1), (0, 0)), constant_values=1.0)
         flux_y = flux_y * jnp.where(flux_y >= 0, factor_y[:-1, :], factor_y[1:, :])
     return flux_x, flux_y
+
+
+X_AXIS, Y_AXIS = _Axis(1), _Axis(0)
 
 
 def make_step(config: SWEConfig) -> Callable[[SWEState, SWEParams], SWEState]:
@@ -312,23 +349,23 @@ def make_step(config: SWEConfig) -> Callable[[SWEState, SWEParams], SWEState]:
         manning_x = manning if jnp.ndim(manning) == 0 else 0.5 * (manning[:, :-1] + manning[:, 1:])
         interior_x = _momentum(
             config, eta, depth, manning_x, state.velocity_x, state.flux_x, state.velocity_y, state.flux_y,
-            grid.dx, grid.dy, two_dimensional,
+            grid.dx, grid.dy, X_AXIS, Y_AXIS if two_dimensional else None,
         )
-        velocity_x = _with_edges(config, interior_x, eta, depth, boundaries.west, boundaries.east)
+        velocity_x = _with_edges(config, interior_x, eta, depth, boundaries.west, boundaries.east, X_AXIS)
         if two_dimensional:
-            manning_y = manning if jnp.ndim(manning) == 0 else 0.5 * (manning[:-1, :] + manning[1:, :]).T
+            manning_y = manning if jnp.ndim(manning) == 0 else 0.5 * (manning[:-1, :] + manning[1:, :])
             interior_y = _momentum(
-                config, eta.T, depth.T, manning_y, state.velocity_y.T, state.flux_y.T, state.velocity_x.T,
-                state.flux_x.T, grid.dy, grid.dx, True,
+                config, eta, depth, manning_y, state.velocity_y, state.flux_y, state.velocity_x, state.flux_x,
+                grid.dy, grid.dx, Y_AXIS, X_AXIS,
             )
-            velocity_y = _with_edges(config, interior_y, eta.T, depth.T, boundaries.south, boundaries.north).T
+            velocity_y = _with_edges(config, interior_y, eta, depth, boundaries.south, boundaries.north, Y_AXIS)
         else:
             velocity_y = state.velocity_y
         if sponge:
             velocity_x = velocity_x * x_face_factor
             velocity_y = velocity_y * y_face_factor if two_dimensional else velocity_y
-        flux_x = velocity_x * _face_depth(config, eta, depth, velocity_x)
-        flux_y = velocity_y * _face_depth(config, eta.T, depth.T, velocity_y.T).T if two_dimensional else state.flux_y
+        flux_x = velocity_x * _face_depth(config, eta, depth, velocity_x, X_AXIS)
+        flux_y = velocity_y * _face_depth(config, eta, depth, velocity_y, Y_AXIS) if two_dimensional else state.flux_y
         if config.nonlinear:
             flux_x, flux_y = _limit_outflow(config, depth + eta, flux_x, flux_y, two_dimensional)
 
