@@ -1,0 +1,295 @@
+"""Speed against accuracy of the stabilized-ISPH solver: one factor at a time around a default.
+
+    python -m experiments.isph_tradeoff [--quick] [--factors F ...] [--json PATH] [--plot PATH]
+
+Default run: dam-break resolution a/20 (dx = 0.05 m), CFL 0.2, PPE tolerance 1e-4, alpha
+``sphjax.DEFAULT_RELAXATION``, float32.
+Each factor is varied alone:
+
+* spacing: a/10, a/20, a/40, a/80 (``--quick`` drops a/80, which takes most of the run's time);
+* CFL number: 0.1, 0.2, 0.25 (the default ``cfl_limit``), 0.4 (refused by the default limit), 0.4 and
+  1.0 with ``cfl_limit`` raised to 0.5 and 1.0, and 1.5 with ``cfl_limit = 1`` (refused);
+* PPE relative tolerance: 1e-2, 1e-4, 1e-6;
+* relaxation coefficient alpha: 0, 0.01, 0.1, 1;
+* precision: float32, float64 (``jax.enable_x64``).
+
+Each setting runs two scenes through ``sphjax.simulate``:
+
+* the 2D dam break (``sphjax.scenes.dam_break``, column a = 1 m × 2a) to t = 0.68 s (T = t√(2g/a) ≈ 3),
+  its surge front sampled every 0.01 s with ``experiments.martin_moyce.surge_front`` and compared with
+  Martin & Moyce: relative RMS over 0.4 ≤ T ≤ 3, unshifted and with simulated T shifted by +0.175;
+* the still-water tank (``sphjax.scenes.hydrostatic_tank``, depth 0.5 m, spacing 0.5 m / resolution,
+  i.e. the same number of particles across the tank's depth as across the column's width) for 1 s:
+  RMS of p - rho0 g (H - y) over interior fluid particles relative to rho0 g H, averaged over the
+  last quarter of the run (``experiments.calibrate_alpha.run_tank``).
+
+Wall times are of the whole ``simulate`` call, compilation included ("wall s"), and an estimate of the
+stepping alone (the chunks after the first, scaled to all steps). A setting that fails is part of the
+result: ``ValueError`` (refused before compiling) and ``sphjax.SimulationError`` (stopped while running)
+are caught and their message recorded, as are warnings (``sphjax.ConvergenceWarning``, CFL warnings).
+Writes JSON and a PNG (error against wall time, one marker per factor).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import os
+import time
+import warnings
+
+import jax
+import matplotlib
+import numpy as np
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt
+
+import sphjax
+from experiments import martin_moyce
+from experiments.calibrate_alpha import _warnings, run_tank
+from sphjax.scenes import dam_break, hydrostatic_tank
+
+T_END = 0.68
+FRONT_EVERY = 0.01
+TANK_SECONDS = 1.0
+TANK_DEPTH = 0.5
+DEFAULT = {"resolution": 20, "cfl": 0.2, "rtol": 1e-4, "alpha": sphjax.DEFAULT_RELAXATION, "precision": "float32"}
+
+
+def settings(quick: bool) -> list[tuple[str, str, dict]]:
+    """(factor, label, changes to DEFAULT) for every run of the study."""
+    spacing = (10, 20, 40) if quick else (10, 20, 40, 80)
+    out = [("spacing", f"a/{r}", {"resolution": r}) for r in spacing]
+    out += [("cfl", f"{c:g}", {"cfl": c}) for c in (0.1, 0.2, 0.25, 0.4)]
+    out += [
+        ("cfl", "0.4 (limit 0.5)", {"cfl": 0.4, "cfl_limit": 0.5}),
+        ("cfl", "1.0 (limit 1.0)", {"cfl": 1.0, "cfl_limit": 1.0}),
+        ("cfl", "1.5 (limit 1.0)", {"cfl": 1.5, "cfl_limit": 1.0}),
+    ]
+    out += [("rtol", f"{t:g}", {"rtol": t}) for t in (1e-2, 1e-4, 1e-6)]
+    out += [("alpha", f"{a:g}", {"alpha": a}) for a in (0.0, 0.01, 0.1, 1.0)]
+    out += [("precision", p, {"precision": p}) for p in ("float32", "float64")]
+    return out
+
+
+def _key(values: dict) -> tuple:
+    return tuple(sorted(values.items()))
+
+
+def _scene_kwargs(values: dict) -> dict:
+    kwargs = {"cfl": values["cfl"], "relaxation": values["alpha"], "ppe_rtol": values["rtol"]}
+    if "cfl_limit" in values:
+        kwargs["cfl_limit"] = values["cfl_limit"]
+    return kwargs
+
+
+def run_dam_break(values: dict) -> dict:
+    """The 2D dam break to T_END with ``values``; front metrics, wall time, or what broke."""
+    t_build = time.perf_counter()
+    try:
+        scene = dam_break(dim=2, resolution=values["resolution"], **_scene_kwargs(values))
+    except ValueError as error:
+        return {"ok": False, "error": "ValueError", "message": str(error), "wall_s": time.perf_counter() - t_build}
+    state, params, config = scene.state, scene.params, scene.config
+    dx, a = config.spacing, scene.description["column"]
+    steps = math.ceil(T_END / config.dt - 1e-9)
+    chunk = max(1, round(FRONT_EVERY / config.dt))
+    fluid = np.asarray(state.particles.is_fluid)
+    x0 = np.asarray(state.particles.position)
+    times = [0.0]
+    fronts = [martin_moyce.surge_front(x0[:, 0], x0[:, 1], fluid, dx, a=a)]
+    stamps = []
+
+    def record(current, diagnostics):
+        stamps.append((time.perf_counter(), int(current.step)))
+        x = np.asarray(current.particles.position)
+        times.append(float(current.time))
+        fronts.append(martin_moyce.surge_front(x[:, 0], x[:, 1], np.asarray(current.particles.is_fluid), dx, a=a))
+
+    result = {"particles": int(state.particles.capacity), "dt": config.dt, "steps": steps}
+    t0 = time.perf_counter()
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        try:
+            _, _, diagnostics = sphjax.simulate(
+                state, params, config, steps=steps, chunk=chunk, callback=record, progress=False
+            )
+        except (sphjax.SimulationError, ValueError) as error:
+            result.update(
+                ok=False,
+                error=type(error).__name__,
+                message=str(error),
+                failed_step=getattr(error, "step", None),
+                failed_time=float(times[-1]),
+                wall_s=time.perf_counter() - t0,
+                warnings=_warnings(caught),
+            )
+            return result
+    wall = time.perf_counter() - t0
+    T = martin_moyce.dimensionless_time(np.asarray(times), a=a)
+    unshifted, shifted = martin_moyce.front_rms_pair(T, np.asarray(fronts))
+    if len(stamps) > 1:
+        (t_first, s_first), (t_last, s_last) = stamps[0], stamps[-1]
+        stepping = (t_last - t_first) / (s_last - s_first) * steps
+    else:
+        stepping = wall
+    result.update(
+        ok=True,
+        wall_s=wall,
+        stepping_s=stepping,
+        front_rms_unshifted=unshifted,
+        front_rms_shifted=shifted,
+        front=[[float(t), float(z)] for t, z in zip(T, fronts)],
+        ppe_iterations_mean=float(np.mean(diagnostics["ppe_iterations"])),
+        ppe_iterations_max=int(np.max(diagnostics["ppe_iterations"])),
+        ppe_unconverged_steps=int(np.sum(~diagnostics["ppe_converged"])),
+        density_error_max=float(np.max(diagnostics["density_error"])),
+        cfl_max=float(np.max(diagnostics["cfl"])),
+        warnings=_warnings(caught),
+    )
+    return result
+
+
+def run_tank_setting(values: dict) -> dict:
+    """The still-water tank for TANK_SECONDS with ``values``; pressure error, wall time, or what broke."""
+    t0 = time.perf_counter()
+    try:
+        scene = hydrostatic_tank(
+            dim=2, spacing=TANK_DEPTH / values["resolution"], depth=TANK_DEPTH, **_scene_kwargs(values)
+        )
+    except ValueError as error:
+        return {"ok": False, "error": "ValueError", "message": str(error), "wall_s": time.perf_counter() - t0}
+    return run_tank(scene, TANK_SECONDS)
+
+
+def run_setting(values: dict) -> dict:
+    if values["precision"] == "float64":
+        with jax.enable_x64(True):
+            return {"dam_break": run_dam_break(values), "tank": run_tank_setting(values)}
+    return {"dam_break": run_dam_break(values), "tank": run_tank_setting(values)}
+
+
+def _outcome(r: dict) -> str:
+    if not r["ok"]:
+        return f"{r['error']}: {r['message']}"
+    if r.get("warnings"):
+        return "; ".join(f"{w['count']} {w['category']} (first: {w['first']})" for w in r["warnings"])
+    return "ok"
+
+
+def print_table(rows: list[dict]) -> None:
+    print(
+        f"\n{'factor':<9} {'value':<16} {'N':>6} {'steps':>5} {'front rms':>9} {'T+0.175':>7} {'PPE it':>6} "
+        f"{'wall s':>7} {'step s':>7} | {'p err':>7} {'wall s':>6}"
+    )
+    for row in rows:
+        d, t = row["dam_break"], row["tank"]
+        if d["ok"]:
+            dam = (
+                f"{d['particles']:>6} {d['steps']:>5} {d['front_rms_unshifted']:>9.3f} {d['front_rms_shifted']:>7.3f} "
+                f"{d['ppe_iterations_mean']:>6.1f} {d['wall_s']:>7.1f} {d['stepping_s']:>7.1f}"
+            )
+        else:
+            dam = f"{d.get('particles', ''):>6} {d.get('steps', ''):>5} {'—':>9} {'—':>7} {'':>6} {d['wall_s']:>7.1f} {'':>7}"
+        tank = f"{t['pressure_error_mean']:>7.4f} {t['wall_s']:>6.1f}" if t["ok"] else f"{'—':>7} {t['wall_s']:>6.1f}"
+        print(f"{row['factor']:<9} {row['label']:<16} {dam} | {tank}")
+    print("\noutcomes (dam break / tank):")
+    for row in rows:
+        d, t = _outcome(row["dam_break"]), _outcome(row["tank"])
+        if d != "ok" or t != "ok":
+            print(f"  {row['factor']} {row['label']}:\n    dam break: {d}\n    tank: {t}")
+
+
+def plot(rows: list[dict], path: str) -> None:
+    markers = {"spacing": "o", "cfl": "s", "rtol": "^", "alpha": "D", "precision": "v"}
+    fig, axes = plt.subplots(1, 2, figsize=(11, 4.5))
+    for factor, marker in markers.items():
+        sel = [r for r in rows if r["factor"] == factor]
+        dam = [r for r in sel if r["dam_break"]["ok"]]
+        tank = [r for r in sel if r["tank"]["ok"]]
+        if dam:
+            xs = [r["dam_break"]["wall_s"] for r in dam]
+            ys = [r["dam_break"]["front_rms_shifted"] for r in dam]
+            axes[0].scatter(xs, ys, marker=marker, label=factor)
+            for r, x, y in zip(dam, xs, ys):
+                axes[0].annotate(
+                    r["label"].split(" ")[0], (x, y), fontsize=7, xytext=(3, 3), textcoords="offset points"
+                )
+        if tank:
+            xs = [r["tank"]["wall_s"] for r in tank]
+            ys = [r["tank"]["pressure_error_mean"] for r in tank]
+            axes[1].scatter(xs, ys, marker=marker, label=factor)
+            for r, x, y in zip(tank, xs, ys):
+                axes[1].annotate(
+                    r["label"].split(" ")[0], (x, y), fontsize=7, xytext=(3, 3), textcoords="offset points"
+                )
+    axes[0].set(
+        xscale="log",
+        yscale="log",
+        xlabel="wall time, whole run (s)",
+        ylabel="surge-front RMS vs Martin & Moyce (T + 0.175)",
+        title="2D dam break to T = 3",
+    )
+    axes[1].set(
+        xscale="log",
+        yscale="log",
+        xlabel="wall time, whole run (s)",
+        ylabel="hydrostatic pressure RMS / (rho0 g H)",
+        title="still-water tank, 1 s",
+    )
+    for ax in axes:
+        ax.grid(True, which="both", alpha=0.3)
+        ax.legend(fontsize=8)
+    fig.suptitle(
+        f"sphjax ISPH: one factor at a time around a/20, CFL 0.2, rtol 1e-4, alpha {DEFAULT['alpha']:g}, float32",
+        fontsize=9,
+    )
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+
+
+def main(argv=None):
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--quick", action="store_true", help="spacing a/10 to a/40 only")
+    parser.add_argument(
+        "--factors", nargs="+", choices=("spacing", "cfl", "rtol", "alpha", "precision"), help="run only these factors"
+    )
+    parser.add_argument("--json", default="output/isph_tradeoff.json")
+    parser.add_argument("--plot", default="output/isph_tradeoff.png")
+    args = parser.parse_args(argv)
+    for path in (args.json, args.plot):
+        if os.path.dirname(path):
+            os.makedirs(os.path.dirname(path), exist_ok=True)
+
+    chosen = [s for s in settings(args.quick) if args.factors is None or s[0] in args.factors]
+    print(f"{len(chosen)} settings, each a 2D dam break to t = {T_END} s and a still-water tank for {TANK_SECONDS} s")
+    print("(wall times on 2 CPU cores shared with other jobs: upper bounds)")
+    cache: dict[tuple, dict] = {}
+    rows = []
+    start = time.perf_counter()
+    for factor, label, change in chosen:
+        values = {**DEFAULT, **change}
+        key = _key(values)
+        if key not in cache:
+            cache[key] = run_setting(values)
+        rows.append({"factor": factor, "label": label, "values": values, **cache[key]})
+        d, t = cache[key]["dam_break"], cache[key]["tank"]
+        summary = (
+            f"front rms {d['front_rms_unshifted']:.3f} / {d['front_rms_shifted']:.3f}"
+            if d["ok"]
+            else f"dam break {d['error']}"
+        )
+        summary += f", tank p err {t['pressure_error_mean']:.4f}" if t["ok"] else f", tank {t['error']}"
+        print(f"  {factor} {label}: {summary}  [{time.perf_counter() - start:.0f} s elapsed]", flush=True)
+    print_table(rows)
+    with open(args.json, "w") as f:
+        json.dump({"default": DEFAULT, "t_end": T_END, "tank_seconds": TANK_SECONDS, "rows": rows}, f, indent=2)
+    plot(rows, args.plot)
+    print(f"wrote {args.json} and {args.plot}")
+
+
+if __name__ == "__main__":
+    main()
