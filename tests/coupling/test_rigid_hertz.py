@@ -25,6 +25,8 @@ SPACING = 0.05
 SPEED = 1.5
 CONTACT_TIME_FACTOR = 2.9433
 SAMPLES_PER_CONTACT = 200
+STEPS = 250
+run_steps = jax.jit(rollout, static_argnames=("config", "steps", "checkpoint"))
 
 
 def _flat_block(dimension, obstacle, *, damping=0.0, relative_tolerance=1e-6, max_substeps=4096, speed=SPEED):
@@ -100,7 +102,7 @@ def impact(request):
     dimension, obstacle = request.param
     bodies, params, config, analytic = _flat_block(dimension, obstacle)
     step = analytic["time"] / SAMPLES_PER_CONTACT
-    _, trajectory = rollout(bodies, params, config, dt=step, steps=int(1.25 * SAMPLES_PER_CONTACT))
+    _, trajectory = run_steps(bodies, params, config, dt=step, steps=STEPS)
     return _measure(trajectory, step), analytic, trajectory
 
 
@@ -119,7 +121,7 @@ def test_elastic_impact_has_restitution_one(impact):
 def test_impact_shorter_than_the_fluid_step_is_resolved_by_substeps():
     bodies, params, config, analytic = _flat_block(2, "plane")
     step = 3.0 * analytic["time"]
-    _, trajectory = rollout(bodies, params, config, dt=step, steps=2)
+    _, trajectory = run_steps(bodies, params, config, dt=step, steps=2)
     assert int(trajectory.diagnostics.substeps[0]) > 20
     np.testing.assert_allclose(trajectory.velocity[:, 0, -1], [SPEED, SPEED], rtol=1e-3)
     impulse = np.asarray(trajectory.diagnostics.contact_impulse[:, 0])
@@ -133,7 +135,7 @@ def test_damped_impact_matches_the_single_degree_of_freedom_model():
     damping = 3.0 * (1.0 - target**2) / (4.0 * SPEED)
     bodies, params, config, analytic = _flat_block(2, "plane", damping=damping)
     step = analytic["time"] / SAMPLES_PER_CONTACT
-    _, trajectory = rollout(bodies, params, config, dt=step, steps=int(1.25 * SAMPLES_PER_CONTACT))
+    _, trajectory = run_steps(bodies, params, config, dt=step, steps=STEPS)
     restitution = float(trajectory.velocity[-1, 0, -1]) / SPEED
     stiffness, mass = analytic["stiffness"], analytic["mass"]
 
@@ -173,7 +175,7 @@ def test_tilted_frictionless_impact_conserves_energy_and_tangential_momentum(dim
     )
     mass = analytic["mass"]
     inertia = np.asarray(mass_properties(tilted, params, config).inertia[0], dtype=float)
-    _, trajectory = rollout(tilted, params, config, dt=2e-3, steps=150)
+    _, trajectory = run_steps(tilted, params, config, dt=2e-3, steps=STEPS)
     assert bool(np.all(trajectory.diagnostics.success))
     assert np.all(np.asarray(trajectory.diagnostics.indentation[-1]) < 0.0)
     assert np.sum(np.asarray(trajectory.diagnostics.contact_impulse[:, 0, -1])) > mass * SPEED
@@ -231,7 +233,7 @@ def test_vmap_over_density_equals_separate_runs(x64):
 
     def final_state(density):
         varied = eqx.tree_at(lambda p: p.density, params, density[None])
-        final, _ = rollout(bodies, varied, config, dt=step, steps=15)
+        final, _ = run_steps(bodies, varied, config, dt=step, steps=15)
         return jnp.concatenate([final.position[0], final.velocity[0]])
 
     densities = jnp.array([1000.0, 2450.0, 7800.0])
@@ -245,7 +247,7 @@ def test_impact_at_twenty_metres_per_second_inside_one_millisecond_step_is_elast
     speed = 20.0
     bodies, params, config, analytic = _flat_block(2, "plane", speed=speed)
     assert analytic["time"] < 1e-3
-    _, trajectory = rollout(bodies, params, config, dt=1e-3, steps=2)
+    _, trajectory = run_steps(bodies, params, config, dt=1e-3, steps=2)
     assert bool(np.all(trajectory.diagnostics.success))
     np.testing.assert_allclose(trajectory.velocity[-1, 0], [0.0, speed], rtol=1e-3, atol=1e-6)
     impulse = np.sum(np.asarray(trajectory.diagnostics.contact_impulse[:, 0, -1]))
@@ -262,7 +264,7 @@ def test_block_released_touching_the_bed_peaks_at_two_and_a_half_times_its_weigh
     weight = analytic["mass"] * 9.81
     deepest = (2.5 * weight / analytic["stiffness"]) ** (2.0 / 3.0)
     step = np.sqrt(deepest / 9.81) / 50.0
-    _, trajectory = rollout(resting, params, config, dt=step, steps=300)
+    _, trajectory = run_steps(resting, params, config, dt=step, steps=STEPS)
     force = np.asarray(trajectory.diagnostics.contact_force[:, 0, 1])
     indentation = np.asarray(trajectory.diagnostics.indentation[:, 0])
     assert bool(np.all(trajectory.diagnostics.success))
