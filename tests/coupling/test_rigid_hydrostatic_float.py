@@ -19,6 +19,7 @@ from coupling import (
     box_particles,
     fluid_force_and_moment,
     make_bodies,
+    particle_stiffness,
     rigid_params,
     surface_points,
 )
@@ -89,3 +90,31 @@ def test_wide_rectangle_tilted_by_ten_degrees_rights_itself_with_the_metacentric
     half = _half_periods(angle)
     assert len(half) >= 2
     np.testing.assert_allclose(half, period / 2, rtol=0.03)
+
+
+def test_dense_block_sinks_and_rests_on_the_bed_carrying_its_submerged_weight(x64):
+    # float64: the resting indentation (1.4 µm) is only ~200 float32 steps of the block's height above the bed
+    config = RigidConfig(dimension=2, body_count=1, particle_spacing=SPACING, plane_count=1)
+    counts = (8, 3)
+    positions = box_particles([0.0, 0.01], counts, SPACING)
+    bodies = make_bodies(positions, np.zeros(len(positions), int), config)
+    density = 2450.0
+    params = rigid_params(
+        config, density=density, contact_damping=100.0, plane_point=[[0.0, 0.0]], plane_normal=[[0.0, 1.0]]
+    )
+    depth = 2.0
+
+    def fluid_step(state, _):
+        pressure = WATER * GRAVITY * jnp.maximum(depth - surface_points(state, config)[:, 1], 0.0)
+        force, moment = fluid_force_and_moment(state, pressure, config)
+        state, diagnostics = advance_bodies(state, force, moment, params, config, 1e-3)
+        return state, diagnostics
+
+    final, diagnostics = jax.jit(lambda state: jax.lax.scan(fluid_step, state, None, length=400))(bodies)
+    assert bool(np.all(diagnostics.success))
+    submerged_weight = (density - WATER) * GRAVITY * np.prod(counts) * SPACING**2
+    np.testing.assert_allclose(diagnostics.contact_force[-1, 0], [0.0, submerged_weight], rtol=1e-6, atol=1e-6)
+    np.testing.assert_allclose(diagnostics.contact_impulse[-1, 0] / 1e-3, [0.0, submerged_weight], rtol=1e-6, atol=1e-6)
+    assert float(jnp.max(jnp.abs(final.velocity))) < 1e-9
+    stiffness = counts[0] * float(particle_stiffness(params, config)[0][0]) / SPACING
+    np.testing.assert_allclose(diagnostics.indentation[-1, 0], (submerged_weight / stiffness) ** (2 / 3), rtol=1e-5)
