@@ -4,14 +4,15 @@
                                       [--out output/hydrostatic] [--json PATH] [--relaxation ALPHA]
 
 Runs sphjax.scenes.hydrostatic_tank with sphjax.simulate (progress bar), writes snapshots every
-``--snapshot-interval`` seconds to OUT/run.h5 (+ run.xdmf for ParaView), a PNG of the final state
+``--snapshot-interval`` seconds (rounded to whole chunks) to OUT/run.h5 (+ run.xdmf for ParaView), a PNG of the final state
 (particles coloured by pressure and by the error against the hydrostatic pressure, and pressure
 against depth), prints a summary and with --json writes the metrics (keys in
 docs/parts/output-isph.md):
 
 * pressure_rms_error: RMS of p - rho g (H - y) over fluid particles deeper than 3 spacings, / (rho g H);
 * density_deviation: mean and max |rho - rho0| / rho0 of the summation density of the final state over
-  interior fluid particles (those not on the free surface);
+  interior fluid particles (those not on the free surface); density_deviation_deep the same over the
+  particles of the pressure metric (deeper than 3 spacings);
 * particles_left_tank: fluid particles outside the tank (beyond a side wall or below the floor);
 * kinetic_energy: fluid kinetic energy (J, per metre of depth in 2D) after every chunk: first, last, max.
 """
@@ -55,6 +56,11 @@ def parse_args(argv=None):
         value = getattr(args, name)
         if not (math.isfinite(value) and value > 0):
             parser.error(f"--{name.replace('_', '-')}: must be > 0, got {value}")
+    if not args.depth >= 4 * args.spacing:
+        parser.error(
+            f"--depth: must be at least 4 spacings ({4 * args.spacing:g} m) so that the pressure metric has "
+            f"particles deeper than 3 spacings, got {args.depth}"
+        )
     if args.width is not None and not args.width > 0:
         parser.error(f"--width: must be > 0, got {args.width}")
     if not 0.0 <= args.relaxation <= 1.0:
@@ -102,6 +108,7 @@ def measure(state, params, config, depth: float, width: float, energy: list[tupl
     error = (pressure - expected)[deep] / (rho0 * g * depth)
     density, interior = interior_density(state, params, config)
     deviation = np.abs(density[interior] - rho0) / rho0
+    deep_deviation = np.abs(density[deep] - rho0) / rho0
     horizontal = position[:, :-1]
     outside = np.any((horizontal < 0.0) | (horizontal > width), axis=1) | (height < 0.0)
     energies = np.array([e for _, e in energy])
@@ -114,6 +121,11 @@ def measure(state, params, config, depth: float, width: float, energy: list[tupl
             "mean": float(np.mean(deviation)),
             "max": float(np.max(deviation)),
             "particles": int(interior.sum()),
+        },
+        "density_deviation_deep": {
+            "mean": float(np.mean(deep_deviation)),
+            "max": float(np.max(deep_deviation)),
+            "particles": int(deep.sum()),
         },
         "particles_left_tank": int((outside & fluid).sum()),
         "kinetic_energy": {
@@ -183,6 +195,8 @@ def main(argv=None) -> dict:
     )
     config, params = scene.config, scene.params
     chunk = max(1, round(0.05 / config.dt))  # kinetic energy sampled every ~0.05 s
+    # snapshots every whole number of chunks nearest the requested interval
+    interval = max(1, round(args.snapshot_interval / (chunk * config.dt))) * chunk * config.dt
     steps = chunk * math.ceil(args.time / config.dt / chunk)
     particles = int(np.asarray(scene.state.particles.active).sum())
     fluid_particles = int(np.asarray(scene.state.particles.is_fluid).sum())
@@ -194,7 +208,7 @@ def main(argv=None) -> dict:
         f"hydrostatic tank {args.dim}D: H = {args.depth} m, width {width} m, dx = {args.spacing} m, "
         f"{particles} particles ({fluid_particles} fluid), dt = {config.dt:.4g} s, {steps} steps, alpha = {args.relaxation}"
     )
-    with RunWriter(h5_path, config, params, description, interval=args.snapshot_interval) as writer:
+    with RunWriter(h5_path, config, params, description, interval=interval) as writer:
         writer.snapshot(scene.state)
 
         def callback(state, diagnostics):
@@ -242,7 +256,9 @@ def main(argv=None) -> dict:
                 f"  pressure RMS error (deeper than 3 dx, / rho g H): {metrics['pressure_rms_error']:.4f} "
                 f"(max {metrics['pressure_max_error']:.4f}, mean {metrics['pressure_mean_error']:+.4f}, "
                 f"{metrics['pressure_error_particles']} particles)",
-                f"  density deviation |rho - rho0| / rho0, interior: mean {density['mean']:.2e}, max {density['max']:.2e}",
+                f"  density deviation |rho - rho0| / rho0, interior: mean {density['mean']:.2e}, max {density['max']:.2e}; "
+                f"deeper than 3 dx: mean {metrics['density_deviation_deep']['mean']:.2e}, "
+                f"max {metrics['density_deviation_deep']['max']:.2e}",
                 f"  fluid particles outside the tank: {metrics['particles_left_tank']}",
                 f"  kinetic energy (J{'/m' if args.dim == 2 else ''}): first {ke['first']:.3g}, max {ke['max']:.3g} "
                 f"at t = {ke['time_of_max']:.2f} s, last {ke['last']:.3g}",

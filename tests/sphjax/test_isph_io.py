@@ -155,3 +155,36 @@ def test_bad_input_is_refused(tmp_path):
             writer.diagnostics({**full, "cfl": np.zeros(4)})
     with pytest.raises(RuntimeError, match="closed"):
         writer.snapshot(scene.state)
+
+
+def test_experiments_write_their_files_and_metrics(tmp_path):
+    """Smoke runs of experiments.hydrostatic and experiments.dam_break at toy size: files and JSON keys."""
+    from experiments import dam_break, hydrostatic
+
+    out = tmp_path / "hydrostatic"
+    metrics = hydrostatic.main(
+        ["--spacing", "0.1", "--depth", "0.5", "--time", "0.1", "--out", str(out), "--json", str(out / "m.json"),
+         "--no-progress"]
+    )
+    assert json.loads((out / "m.json").read_text()) == json.loads(json.dumps(metrics))
+    for key in ("pressure_rms_error", "density_deviation", "particles_left_tank", "kinetic_energy", "wall_time_s",
+                "steps", "particles"):
+        assert key in metrics, key
+    assert {"first", "last", "max"} <= set(metrics["kinetic_energy"])
+    assert (out / "hydrostatic.png").stat().st_size > 0 and (out / "run.xdmf").is_file()
+    assert read_snapshots(out / "run.h5")[-1].step == metrics["steps"]
+
+    out = tmp_path / "dam_break"
+    metrics = dam_break.main(
+        ["--resolution", "8", "--time", "0.05", "--out", str(out), "--json", str(out / "m.json"), "--no-progress"]
+    )
+    for key in ("front", "front_rms_unshifted", "front_rms_shifted", "wall_time_s", "stepping_time_s",
+                "compile_time_s", "steps", "particles", "fluid_particles", "dx", "ppe_iterations_mean"):
+        assert key in metrics, key
+    front = np.asarray(metrics["front"])
+    assert front[0].tolist() == [0.0, 1.0] and front.shape == (metrics["steps"] // metrics["chunk"] + 1, 2)
+    assert np.all(np.diff(front[:, 0]) > 0)
+    # 0.05 s is far too short for the comparison over 0.4 <= T <= 3: reported as null with the reason
+    assert metrics["front_rms_unshifted"] is None and "covers" in metrics["front_rms_problems"]["unshifted"]
+    assert len(read_diagnostics(out / "run.h5")["step"]) == metrics["steps"]
+    assert (out / "snapshots.png").stat().st_size > 0 and (out / "front.png").stat().st_size > 0
