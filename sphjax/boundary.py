@@ -2,7 +2,7 @@
 
 Fluid particles whose position divergence falls below ``threshold * d`` (a full support gives
 about d) lie on the free surface and are held at p = 0. Wall particles carry pressure only where
-they are wetted: within one support of a fluid particle, or of a wall particle that is; drier
+they are wetted: linked to a fluid particle by a chain of up to three neighbour pairs; drier
 walls, and inactive slots, are held at p = 0 too. The held set enters the pressure equation as
 identity rows, which keeps the operator symmetric.
 """
@@ -21,14 +21,15 @@ def free_surface(pairs: Pairs, particles: Particles, volume, threshold: float) -
     return particles.is_fluid & (position_divergence(pairs, volume) < threshold * particles.dim)
 
 
+WETTING_HOPS = 3
+
+
 def wetted_walls(pairs: Pairs, particles: Particles) -> Bool[Array, " n"]:
-    """Wall particles within two supports of fluid, through a chain of wall particles."""
-
-    def touches(source: Bool[Array, " n"]) -> Bool[Array, " n"]:
-        return jnp.any(gather(pairs, source) & pairs.mask, axis=1)
-
-    first = particles.is_wall & touches(particles.is_fluid)
-    return particles.is_wall & touches(particles.is_fluid | first)
+    """Wall particles linked to fluid by a chain of at most ``WETTING_HOPS`` neighbour pairs."""
+    wet = particles.is_fluid
+    for _ in range(WETTING_HOPS):
+        wet = wet | (particles.is_wall & jnp.any(gather(pairs, wet) & pairs.mask, axis=1))
+    return wet & particles.is_wall
 
 
 def held_at_zero(pairs: Pairs, particles: Particles, volume, threshold: float) -> Bool[Array, " n"]:

@@ -203,7 +203,9 @@ class RunWriter:
         length = lengths[DIAGNOSTIC_FIELDS[0]]
         for name, n in lengths.items():
             if n != length or arrays[name].ndim != 1:
-                raise ValueError(f"history.{name}: must be a 1-D series of {length} steps, got shape {arrays[name].shape}")
+                raise ValueError(
+                    f"history.{name}: must be a 1-D series of {length} steps, got shape {arrays[name].shape}"
+                )
         existing = self._diagnostics["step"].shape[0] if "step" in self._diagnostics else 0
         if first_step is None:
             first_step = int(self._diagnostics["step"][-1]) + 1 if existing else 1
@@ -229,7 +231,7 @@ class RunWriter:
             self._file.close()
             self._closed = True
 
-    def __enter__(self) -> "RunWriter":
+    def __enter__(self) -> RunWriter:
         return self
 
     def __exit__(self, *exc) -> None:
@@ -262,9 +264,7 @@ class RunWriter:
         dim = self.config.dim
         root = ET.Element("Xdmf", Version="3.0")
         domain = ET.SubElement(root, "Domain")
-        collection = ET.SubElement(
-            domain, "Grid", Name="particles", GridType="Collection", CollectionType="Temporal"
-        )
+        collection = ET.SubElement(domain, "Grid", Name="particles", GridType="Collection", CollectionType="Temporal")
         for name, time, _, count in self._entries:
             group = self._snapshots[name]
             grid = ET.SubElement(collection, "Grid", Name=f"snapshot_{name}", GridType="Uniform")
@@ -337,7 +337,9 @@ def read_metadata(path: str | Path) -> dict:
         for key, value in attrs.items()
         if key.startswith("config.") and key.removeprefix("config.") in known
     }
-    params = {key.removeprefix("params."): np.asarray(value) for key, value in attrs.items() if key.startswith("params.")}
+    params = {
+        key.removeprefix("params."): np.asarray(value) for key, value in attrs.items() if key.startswith("params.")
+    }
     return {
         "config": ISPHConfig.from_dict(config),
         "params": params,

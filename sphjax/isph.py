@@ -145,7 +145,7 @@ class ISPHParams(eqx.Module):
     relaxation: Float[Array, ""]
 
 
-DEFAULT_RELAXATION = 0.01
+DEFAULT_RELAXATION = 0.1
 
 
 def default_params(dim: int, *, density=1000.0, gravity=9.81, viscosity=1.0e-6, relaxation=DEFAULT_RELAXATION):
@@ -256,7 +256,8 @@ def make_step(config: ISPHConfig):
     grid = config.grid
     neighbor_capacity, cell_capacity = config.capacities
     dt = config.dt
-    self_weight = float(kernel.value(jnp.zeros(()), h))
+    with jax.ensure_compile_time_eval():
+        self_weight = float(kernel.value(jnp.zeros(()), h))
 
     def step(state: ISPHState, params: ISPHParams) -> tuple[ISPHState, StepDiagnostics]:
         particles = state.particles
@@ -295,7 +296,7 @@ def make_step(config: ISPHConfig):
         )
         pressure = jnp.where(held, 0.0, pressure)
 
-        pressure_gradient = symmetric_gradient(pairs, pressure, volume)
+        pressure_gradient = symmetric_gradient(pairs, jnp.maximum(pressure, 0.0), volume)
         new_velocity = jnp.where(fluid[:, None], predicted - dt / rho0 * pressure_gradient, predicted)
         new_position = jnp.where(fluid[:, None], position + dt * new_velocity, position)
 

@@ -80,10 +80,12 @@ def lattice_sum(kernel: Kernel, spacing: float, h: float) -> float:
 
     Its inverse is the particle volume that makes summation density exact on the lattice.
     """
+    import jax
     import numpy as np
 
     reach = int(math.ceil(SUPPORT_RADIUS * h / spacing)) + 1
     axis = np.arange(-reach, reach + 1) * spacing
     grids = np.meshgrid(*([axis] * kernel.dim), indexing="ij")
     r = np.sqrt(sum(g**2 for g in grids)).ravel()
-    return float(np.sum(np.asarray(kernel.value(jnp.asarray(r), h))))
+    with jax.ensure_compile_time_eval():
+        return float(np.sum(np.asarray(kernel.value(jnp.asarray(r), h))))

@@ -111,10 +111,10 @@ def build_neighbor_list(
             & (jnp.sum(separation**2, axis=-1) < cutoff2)
             & (candidate != own[:, None])
         )
-        place = count[:, None] + jnp.cumsum(valid, axis=1) - 1
+        place = count[:, None] + jnp.cumsum(valid, axis=1, dtype=jnp.int32) - 1
         place = jnp.where(valid & (place < capacity), place, capacity)
         indices = indices.at[own[:, None], place].set(candidate, mode="drop")
-        return (indices, count + jnp.sum(valid, axis=1)), None
+        return (indices, count + jnp.sum(valid, axis=1, dtype=jnp.int32)), None
 
     offsets = jnp.asarray(list(itertools.product((-1, 0, 1), repeat=dim)), dtype=jnp.int32)
     initial = (jnp.broadcast_to(own[:, None], (n, capacity)), jnp.zeros(n, dtype=jnp.int32))

@@ -72,4 +72,7 @@ def solve_spd(
     def solve(operator, rhs):
         return _pcg(operator, rhs, x0, inverse_diagonal, rtol, max_iterations)
 
-    return jax.lax.custom_linear_solve(matvec, b, solve, symmetric=True, has_aux=True)
+    def transpose_solve(operator, rhs):
+        return _pcg(operator, rhs, jnp.zeros_like(rhs), inverse_diagonal, rtol, max_iterations)
+
+    return jax.lax.custom_linear_solve(matvec, b, solve, transpose_solve, has_aux=True)

@@ -83,13 +83,17 @@ def test_diagnostics_series(run):
 def test_diagnostics_append_across_simulate_calls(tmp_path):
     scene = scenes.hydrostatic_tank(spacing=0.1, depth=0.3, width=0.3)
     with RunWriter(tmp_path / "two.h5", scene.config, scene.params) as writer:
-        state, config, first = sphjax.simulate(scene.state, scene.params, scene.config, steps=2, chunk=2, progress=False)
+        state, config, first = sphjax.simulate(
+            scene.state, scene.params, scene.config, steps=2, chunk=2, progress=False
+        )
         writer.diagnostics(first)
         _, _, second = sphjax.simulate(state, scene.params, config, steps=3, chunk=3, progress=False)
         writer.diagnostics(second)
     stored = read_diagnostics(tmp_path / "two.h5")
     np.testing.assert_array_equal(stored["step"], np.arange(1, 6))
-    np.testing.assert_array_equal(stored["ppe_iterations"], np.concatenate([first["ppe_iterations"], second["ppe_iterations"]]))
+    np.testing.assert_array_equal(
+        stored["ppe_iterations"], np.concatenate([first["ppe_iterations"], second["ppe_iterations"]])
+    )
 
 
 def test_xdmf_references_existing_datasets(run):
@@ -163,12 +167,30 @@ def test_experiments_write_their_files_and_metrics(tmp_path):
 
     out = tmp_path / "hydrostatic"
     metrics = hydrostatic.main(
-        ["--spacing", "0.1", "--depth", "0.5", "--time", "0.1", "--out", str(out), "--json", str(out / "m.json"),
-         "--no-progress"]
+        [
+            "--spacing",
+            "0.1",
+            "--depth",
+            "0.5",
+            "--time",
+            "0.1",
+            "--out",
+            str(out),
+            "--json",
+            str(out / "m.json"),
+            "--no-progress",
+        ]
     )
     assert json.loads((out / "m.json").read_text()) == json.loads(json.dumps(metrics))
-    for key in ("pressure_rms_error", "density_deviation", "particles_left_tank", "kinetic_energy", "wall_time_s",
-                "steps", "particles"):
+    for key in (
+        "pressure_rms_error",
+        "density_deviation",
+        "particles_left_tank",
+        "kinetic_energy",
+        "wall_time_s",
+        "steps",
+        "particles",
+    ):
         assert key in metrics, key
     assert {"first", "last", "max"} <= set(metrics["kinetic_energy"])
     assert (out / "hydrostatic.png").stat().st_size > 0 and (out / "run.xdmf").is_file()
@@ -178,8 +200,19 @@ def test_experiments_write_their_files_and_metrics(tmp_path):
     metrics = dam_break.main(
         ["--resolution", "8", "--time", "0.05", "--out", str(out), "--json", str(out / "m.json"), "--no-progress"]
     )
-    for key in ("front", "front_rms_unshifted", "front_rms_shifted", "wall_time_s", "stepping_time_s",
-                "compile_time_s", "steps", "particles", "fluid_particles", "dx", "ppe_iterations_mean"):
+    for key in (
+        "front",
+        "front_rms_unshifted",
+        "front_rms_shifted",
+        "wall_time_s",
+        "stepping_time_s",
+        "compile_time_s",
+        "steps",
+        "particles",
+        "fluid_particles",
+        "dx",
+        "ppe_iterations_mean",
+    ):
         assert key in metrics, key
     front = np.asarray(metrics["front"])
     assert front[0].tolist() == [0.0, 1.0] and front.shape == (metrics["steps"] // metrics["chunk"] + 1, 2)

@@ -1,0 +1,110 @@
+"""Physics validation of the ISPH step: still water, the 2D dam break against Martin & Moyce, a 3D dam break."""
+
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+from experiments.martin_moyce import front_rms, surge_front
+from sphjax import build_neighbor_list, make_pairs, simulate, summation_density
+from sphjax.scenes import dam_break, dimensionless_time, hydrostatic_tank
+
+RHO_G = 1000.0 * 9.81
+
+
+@pytest.fixture(scope="module")
+def still_water():
+    scene = hydrostatic_tank(spacing=0.025, depth=0.5, width=0.5)
+    energy = []
+
+    def record(state, _):
+        fluid = np.asarray(state.particles.is_fluid)
+        v = np.asarray(state.particles.velocity)[fluid]
+        energy.append(0.5 * 1000.0 * scene.config.spacing**2 * float(np.sum(v**2)))
+
+    state, config, diagnostics = simulate(
+        scene.state, scene.params, scene.config, steps=5000, chunk=250, callback=record, progress=False
+    )
+    return scene, state, config, diagnostics, np.asarray(energy)
+
+
+def test_still_water_pressure_is_hydrostatic(still_water):
+    scene, state, config, _, _ = still_water
+    fluid = np.asarray(state.particles.is_fluid)
+    y = np.asarray(state.particles.position)[fluid, 1]
+    p = np.asarray(state.particles.pressure)[fluid]
+    depth = scene.description["depth"]
+    deep = y < depth - 3 * config.spacing
+    error = np.sqrt(np.mean((p[deep] - RHO_G * (depth - y[deep])) ** 2)) / (RHO_G * depth)
+    assert error < 0.03
+
+
+def test_still_water_density_deviation_below_one_percent(still_water):
+    scene, state, config, _, _ = still_water
+    particles = state.particles
+    neighbors = build_neighbor_list(particles.position, particles.active, config.grid, *config.capacities)
+    pairs = make_pairs(particles.position, neighbors, config.kernel_function, config.smoothing_length)
+    weight0 = float(config.kernel_function.value(jnp.zeros(()), config.smoothing_length))
+    density = np.asarray(summation_density(pairs, 1000.0 * config.particle_volume, weight0))
+    fluid = np.asarray(particles.is_fluid)
+    y = np.asarray(particles.position)[:, 1]
+    deep = fluid & (y < scene.description["depth"] - 3 * config.spacing)
+    assert np.mean(np.abs(density[deep] - 1000.0)) / 1000.0 < 0.01
+
+
+def test_still_water_stays_in_tank(still_water):
+    scene, state, _, diagnostics, _ = still_water
+    fluid = np.asarray(state.particles.is_fluid)
+    x, y = np.asarray(state.particles.position)[fluid].T
+    width = scene.description["width"]
+    assert np.all((x > 0) & (x < width) & (y > 0))
+    assert fluid.sum() == scene.description["fluid_particles"]
+    assert not diagnostics["nonfinite"].any()
+
+
+def test_still_water_kinetic_energy_stays_bounded(still_water):
+    """The spurious motion saturates instead of growing: the energy of the last 1000 steps stays
+    below twice that of the first 1000 and far below the potential energy released by 1 cm of fall."""
+    scene, _, _, _, energy = still_water
+    width = scene.description["width"]
+    depth = scene.description["depth"]
+    assert energy[-4:].max() < 2.0 * energy[:4].max()
+    assert energy.max() < 0.01 * RHO_G * width * depth * 0.01 * 10
+
+
+@pytest.fixture(scope="module")
+def dam_break_2d():
+    scene = dam_break(resolution=40)
+    a = scene.description["column"]
+    history = [(0.0, 1.0)]
+
+    def record(state, _):
+        particles = state.particles
+        x, y = np.asarray(particles.position).T
+        front = surge_front(x, y, np.asarray(particles.is_fluid), scene.description["spacing"], a=a)
+        history.append((float(dimensionless_time(float(state.time), a)), front))
+
+    steps = int(round(0.7 / scene.config.dt))
+    chunk = max(1, int(round(0.015 / scene.config.dt)))
+    simulate(scene.state, scene.params, scene.config, steps=steps, chunk=chunk, callback=record, progress=False)
+    return np.asarray(history)
+
+
+def test_dam_break_front_against_martin_moyce(dam_break_2d):
+    T, Z = dam_break_2d.T
+    shifted = front_rms(T, Z, shift=0.175)
+    unshifted = front_rms(T, Z, shift=0.0)
+    assert shifted < 0.10
+    assert unshifted < 0.12
+    assert np.all(np.diff(Z[T > 0.4]) >= -0.02)
+
+
+def test_dam_break_3d_conserves_mass_and_stays_finite():
+    scene = dam_break(dim=3, resolution=10, breadth=0.5)
+    steps = int(round(0.5 / scene.config.dt))
+    state, _, diagnostics = simulate(scene.state, scene.params, scene.config, steps=steps, chunk=50, progress=False)
+    fluid = np.asarray(state.particles.is_fluid)
+    assert fluid.sum() == scene.description["fluid_particles"]
+    assert not diagnostics["nonfinite"].any()
+    position = np.asarray(state.particles.position)[fluid]
+    assert np.all(position[:, 0] < 4.0) and np.all(position[:, 2] < 2.5)
+    assert np.max(position[:, 0]) > 1.5
