@@ -22,22 +22,22 @@ import time
 
 _STARTED = time.perf_counter()  # reported as import_time_s; wall_time_s starts at main's first line
 
-import argparse  # noqa: E402
-import json  # noqa: E402
-import math  # noqa: E402
-from pathlib import Path  # noqa: E402
+import argparse
+import json
+import math
+from pathlib import Path
 
-import jax  # noqa: E402
-import matplotlib  # noqa: E402
-import numpy as np  # noqa: E402
+import jax
+import matplotlib
+import numpy as np
 
 matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
+import matplotlib.pyplot as plt
 
-import sphjax  # noqa: E402
-from experiments import martin_moyce  # noqa: E402
-from sphjax import scenes  # noqa: E402
-from sphjax.io import RunWriter  # noqa: E402
+import sphjax
+from experiments import martin_moyce
+from sphjax import scenes
+from sphjax.io import RunWriter
 
 PANEL_TIMES = (0.0, 0.2, 0.4, 0.6)
 FRONT_INTERVAL = 0.015  # seconds between front samples (one chunk)
@@ -51,8 +51,12 @@ def parse_args(argv=None):
     parser.add_argument("--time", type=float, default=0.68, help="physical time (s); 0.68 s is T = 3 for a = 1 m")
     parser.add_argument("--relaxation", type=float, default=sphjax.DEFAULT_RELAXATION, help="alpha of Asai et al.")
     parser.add_argument("--cfl", type=float, default=0.2, help="dt = cfl h / sqrt(4 g a)")
-    parser.add_argument("--snapshot-interval", type=float, default=None,
-                        help="seconds between HDF5 snapshots (default: every chunk, about 0.015 s)")
+    parser.add_argument(
+        "--snapshot-interval",
+        type=float,
+        default=None,
+        help="seconds between HDF5 snapshots (default: every chunk, about 0.015 s)",
+    )
     parser.add_argument("--out", type=Path, default=Path("output/dam_break"))
     parser.add_argument("--json", type=Path, default=None, help="write the metrics here")
     parser.add_argument("--no-progress", action="store_true")
@@ -105,7 +109,6 @@ class Recorder:
         self.keep_panel(state)
 
 
-
 def plot_snapshots(panels: dict, column: float, dim: int, breadth: float | None, dx: float, path: Path) -> None:
     figure, axes = plt.subplots(1, len(PANEL_TIMES), figsize=(4.2 * len(PANEL_TIMES), 3.4), sharey=True)
     pressures = np.concatenate([p["pressure"][p["kind"] == sphjax.FLUID] for p in panels.values()])
@@ -124,8 +127,14 @@ def plot_snapshots(panels: dict, column: float, dim: int, breadth: float | None,
         fluid = kind == sphjax.FLUID
         ax.scatter(position[wall, 0], position[wall, -1], s=size, c="0.6", marker="s", linewidths=0)
         points = ax.scatter(
-            position[fluid, 0], position[fluid, -1], s=size, c=panel["pressure"][fluid],
-            cmap="viridis", vmin=0.0, vmax=vmax, linewidths=0,
+            position[fluid, 0],
+            position[fluid, -1],
+            s=size,
+            c=panel["pressure"][fluid],
+            cmap="viridis",
+            vmin=0.0,
+            vmax=vmax,
+            linewidths=0,
         )
         ax.set_title(f"t = {panel['time']:.3f} s")
         ax.set_aspect("equal")
@@ -141,12 +150,23 @@ def plot_front(T, Z, path: Path, label: str, rms: dict) -> None:
     T_exp, Z_exp = martin_moyce.load_martin_moyce()
     figure, ax = plt.subplots(figsize=(6.4, 4.4))
     ax.plot(T_exp, Z_exp, "ko", ms=5, mfc="none", label="Martin & Moyce (1952), n² = 2")
-    ax.plot(T, Z, "-", color="C0", label=f"{label}, T (RMS {rms['unshifted']:.3f})" if rms["unshifted"] is not None
-            else f"{label}, T")
+    ax.plot(
+        T,
+        Z,
+        "-",
+        color="C0",
+        label=f"{label}, T (RMS {rms['unshifted']:.3f})" if rms["unshifted"] is not None else f"{label}, T",
+    )
     shift = martin_moyce.GATE_SHIFT
-    ax.plot(np.asarray(T) + shift, Z, "--", color="C1",
-            label=f"{label}, T + {shift} (RMS {rms['shifted']:.3f})" if rms["shifted"] is not None
-            else f"{label}, T + {shift}")
+    ax.plot(
+        np.asarray(T) + shift,
+        Z,
+        "--",
+        color="C1",
+        label=f"{label}, T + {shift} (RMS {rms['shifted']:.3f})"
+        if rms["shifted"] is not None
+        else f"{label}, T + {shift}",
+    )
     lo, hi = martin_moyce.T_RANGE
     ax.axvspan(lo, hi, color="0.92", zorder=0, label=f"compared: {lo} ≤ T ≤ {hi}")
     ax.set_xlabel("T = t √(2g/a)")
@@ -175,7 +195,9 @@ def main(argv=None) -> dict:
     started = time.perf_counter()
     args = parse_args(argv)
     a = args.column
-    scene = scenes.dam_break(dim=args.dim, column=a, resolution=args.resolution, relaxation=args.relaxation, cfl=args.cfl)
+    scene = scenes.dam_break(
+        dim=args.dim, column=a, resolution=args.resolution, relaxation=args.relaxation, cfl=args.cfl
+    )
     config, params = scene.config, scene.params
     gravity = float(-np.asarray(params.gravity)[-1])
     dx = config.spacing
@@ -187,8 +209,14 @@ def main(argv=None) -> dict:
     fluid_particles = int(np.asarray(scene.state.particles.is_fluid).sum())
     args.out.mkdir(parents=True, exist_ok=True)
     h5_path = args.out / "run.h5"
-    description = {"name": "dam_break", "dim": args.dim, "resolution": args.resolution, "cfl": args.cfl,
-                   "breadth": breadth, **scene.description}
+    description = {
+        "name": "dam_break",
+        "dim": args.dim,
+        "resolution": args.resolution,
+        "cfl": args.cfl,
+        "breadth": breadth,
+        **scene.description,
+    }
     print(
         f"dam break {args.dim}D: a = {a} m, a/dx = {args.resolution}, dx = {dx:.4g} m, {particles} particles "
         f"({fluid_particles} fluid), dt = {config.dt:.4g} s, {steps} steps in chunks of {chunk} "
@@ -259,8 +287,12 @@ def main(argv=None) -> dict:
         "steps_per_second": (steps - chunk) / stepping_time if stepping_time > 0 else None,
         "import_time_s": started - _STARTED,
         "device": str(jax.devices()[0]),
-        "files": {"hdf5": str(h5_path), "xdmf": str(h5_path.with_suffix(".xdmf")),
-                  "snapshots_png": str(snapshots_png), "front_png": str(front_png)},
+        "files": {
+            "hdf5": str(h5_path),
+            "xdmf": str(h5_path.with_suffix(".xdmf")),
+            "snapshots_png": str(snapshots_png),
+            "front_png": str(front_png),
+        },
     }
     metrics["wall_time_s"] = time.perf_counter() - started
 
@@ -273,8 +305,8 @@ def main(argv=None) -> dict:
         f"{martin_moyce.T_RANGE[1]}: unshifted {show(rms['unshifted'])}, T + {martin_moyce.GATE_SHIFT}: "
         f"{show(rms['shifted'])}",
         *(f"    ({key}: {message})" for key, message in problems.items()),
-        f"  front Z at T = 1, 2, 3: " + ", ".join(
-            f"{np.interp(x, T, Z):.3f}" if x <= T[-1] else "n/a" for x in (1.0, 2.0, 3.0)),
+        "  front Z at T = 1, 2, 3: "
+        + ", ".join(f"{np.interp(x, T, Z):.3f}" if x <= T[-1] else "n/a" for x in (1.0, 2.0, 3.0)),
         f"  PPE iterations: mean {metrics['ppe_iterations_mean']:.1f}, max {metrics['ppe_iterations_max']}, "
         f"unconverged steps {metrics['ppe_unconverged_steps']}; max speed {metrics['max_speed']:.3f} m/s, "
         f"max CFL {metrics['max_cfl']:.3f}",

@@ -31,11 +31,11 @@ import matplotlib
 import numpy as np
 
 matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
+import matplotlib.pyplot as plt
 
-import sphjax  # noqa: E402
-from sphjax import scenes  # noqa: E402
-from sphjax.io import RunWriter  # noqa: E402
+import sphjax
+from sphjax import scenes
+from sphjax.io import RunWriter
 
 
 def parse_args(argv=None):
@@ -163,8 +163,15 @@ def plot(state, params, config, depth: float, width: float, path: Path) -> None:
         shown = values[fluid_slice]
         limit = np.max(np.abs(shown)) if cmap == "coolwarm" else None
         points = ax.scatter(
-            x[fluid_slice], y[fluid_slice], s=size, c=shown, cmap=cmap, marker="s", linewidths=0,
-            vmin=-limit if limit else None, vmax=limit,
+            x[fluid_slice],
+            y[fluid_slice],
+            s=size,
+            c=shown,
+            cmap=cmap,
+            marker="s",
+            linewidths=0,
+            vmin=-limit if limit else None,
+            vmax=limit,
         )
         figure.colorbar(points, ax=ax, label=label)
         ax.set_aspect("equal")
