@@ -6,6 +6,7 @@ fault's reference point lies on its deep edge at depth ``d``; it spans ``0 <= xi
 are handled with the double-``where`` so values and gradients stay finite there.
 """
 
+import functools
 import math
 
 import equinox as eqx
@@ -147,15 +148,17 @@ def okada_local(
     p = y * cos_dip + depth * sin_dip
     q = y * sin_dip - depth * cos_dip
 
-    total = None
-    for xi, eta, sign in ((x, p, 1.0), (x, p - width, -1.0), (x - length, p, -1.0), (x - length, p - width, 1.0)):
-        strike, dip_part, tensile = _corner(xi, eta, q, sin_dip, cos_dip, vertical, mu_ratio)
-        corner = tuple(
-            sign * (-strike_slip * s - dip_slip * d + opening * t) / (2.0 * math.pi)
-            for s, d, t in zip(strike, dip_part, tensile)
-        )
-        total = corner if total is None else tuple(a + b for a, b in zip(total, corner))
-    return total
+    shape = jnp.broadcast_shapes(jnp.shape(x), jnp.shape(p), jnp.shape(length), jnp.shape(width))
+    x, p, q = (jnp.broadcast_to(value, shape) for value in (x, p, q))
+    length, width = jnp.broadcast_to(length, shape), jnp.broadcast_to(width, shape)
+    xi = jnp.stack([x, x, x - length, x - length])
+    eta = jnp.stack([p, p - width, p, p - width])
+    sign = jnp.array([1.0, -1.0, -1.0, 1.0], dtype=xi.dtype).reshape((4,) + (1,) * len(shape))
+    strike, dip_part, tensile = _corner(xi, eta, jnp.stack([q] * 4), sin_dip, cos_dip, vertical, mu_ratio)
+    return tuple(
+        (sign * (-strike_slip * a - dip_slip * b + opening * c)).sum(axis=0) / (2.0 * math.pi)
+        for a, b, c in zip(strike, dip_part, tensile)
+    )
 
 
 def fault_displacement(fault: Fault, x, y, *, poisson: float = 0.25) -> tuple[Array, Array, Array]:
@@ -230,8 +233,14 @@ def initial_elevation(
     """
     if _is_concrete(faults):
         validate_faults(faults, grid)
-    x, y = grid.mesh()
-    x, y = jnp.asarray(x), jnp.asarray(y)
+    if horizontal and depth is None:
+        raise ValueError("depth is required when horizontal=True (the sea floor's slope enters)")
+    return _elevation(faults, grid, depth if horizontal else None, poisson)
+
+
+@functools.partial(jax.jit, static_argnames=("grid", "poisson"))
+def _elevation(faults: Fault, grid: Grid, depth, poisson: float):
+    x, y = (jnp.asarray(c, jnp.result_type(float)) for c in grid.mesh())
 
     def one(fault):
         return fault_displacement(fault, x, y, poisson=poisson)
@@ -242,10 +251,8 @@ def initial_elevation(
         shape = jnp.shape(faults.slip)
         batch = jax.tree_util.tree_map(lambda leaf: jnp.broadcast_to(leaf, shape), faults)
         east, north, up = (part.sum(axis=0) for part in jax.vmap(one)(batch))
-    if not horizontal:
-        return up
     if depth is None:
-        raise ValueError("depth is required when horizontal=True (the sea floor's slope enters)")
+        return up
     slope_x = jnp.gradient(depth, grid.dx, axis=1)
     slope_y = jnp.gradient(depth, grid.dy, axis=0) if grid.ny > 1 else jnp.zeros_like(depth)
     return up + east * slope_x + north * slope_y

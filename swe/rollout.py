@@ -192,6 +192,6 @@ def run(
         records = jax.tree_util.tree_map(np.asarray, jax.eval_shape(lambda: sample(config, gauges, state, params)))
         records = jax.tree_util.tree_map(lambda leaf: np.zeros((0,) + leaf.shape), records)
         times = np.zeros(0)
-    if courant > 1.0:
+    if courant > 1.0 + 1e-3:
         tqdm.write(f"{description}: Courant number reached {courant:.2f} (> 1): the time step is too long for the flow")
     return RunResult(state=state, times=times, records=records, courant=courant, failure=failure)

@@ -35,8 +35,8 @@ def test_okada_case2_matches_table(row, x64):
     def displacement(x, y):
         return jnp.stack(okada_local(x, y, **CASE2, **slips))
 
-    values = displacement(2.0, 3.0)
-    d_dx, d_dy = jax.jacfwd(displacement, argnums=(0, 1))(2.0, 3.0)
+    values = jax.jit(displacement)(2.0, 3.0)
+    d_dx, d_dy = jax.jit(jax.jacfwd(displacement, argnums=(0, 1)))(2.0, 3.0)
     computed = {
         "ux": values[0], "uy": values[1], "uz": values[2],
         "dux_dx": d_dx[0], "duy_dx": d_dx[1], "duz_dx": d_dx[2],
@@ -58,10 +58,9 @@ def test_okada_along_strike_symmetry(x64):
     y = jnp.linspace(-15e3, 15e3, 7)[:, None]
     base = dict(depth=12e3, dip=35.0, length=40e3, width=20e3, opening=0.0)
     centre = 20e3
-    dip_plus = okada_local(centre + a, y, strike_slip=0.0, dip_slip=1.0, **base)[2]
-    dip_minus = okada_local(centre - a, y, strike_slip=0.0, dip_slip=1.0, **base)[2]
-    strike_plus = okada_local(centre + a, y, strike_slip=1.0, dip_slip=0.0, **base)[2]
-    strike_minus = okada_local(centre - a, y, strike_slip=1.0, dip_slip=0.0, **base)[2]
+    uplift = jax.jit(lambda x, strike_slip, dip_slip: okada_local(x, y, strike_slip=strike_slip, dip_slip=dip_slip, **base)[2])
+    dip_plus, dip_minus = uplift(centre + a, 0.0, 1.0), uplift(centre - a, 0.0, 1.0)
+    strike_plus, strike_minus = uplift(centre + a, 1.0, 0.0), uplift(centre - a, 1.0, 0.0)
     np.testing.assert_allclose(dip_plus, dip_minus, rtol=1e-9, atol=1e-14)
     np.testing.assert_allclose(strike_plus, -strike_minus, rtol=1e-9, atol=1e-14)
     assert float(jnp.abs(dip_plus).max()) > 1e-3
@@ -73,8 +72,8 @@ def test_okada_thrust_lifts_hanging_wall_and_rotates_with_strike(x64):
     x, y = _grid_points()
     north = Fault(x=0.0, y=0.0, depth=10e3, strike=0.0, dip=30.0, rake=90.0, slip=5.0, length=20e3, width=10e3)
     east = Fault(x=0.0, y=0.0, depth=10e3, strike=90.0, dip=30.0, rake=90.0, slip=5.0, length=20e3, width=10e3)
-    uz_north = fault_displacement(north, x, y)[2]
-    uz_east = fault_displacement(east, x, y)[2]
+    uplift = jax.jit(lambda fault: fault_displacement(fault, x, y)[2])
+    uz_north, uz_east = uplift(north), uplift(east)
     assert float(uz_north.max()) > 1.5 * float(-uz_north.min()) > 0
     # striking north, the fault dips east: its up-dip edge, and the uplift peak above it, lie west of the centroid
     peak_x = float(x.ravel()[jnp.argmax(uz_north)])
@@ -96,23 +95,23 @@ def test_okada_gradients_finite_at_trace_and_vertical_dip(x64):
     def uplift(x, y, depth, dip):
         return okada_local(x, y, depth=depth, **{**fault, "dip": dip})[2]
 
-    grads = jax.vmap(jax.grad(uplift, argnums=(0, 1, 2, 3)), in_axes=(0, None, None, None))(xs, trace_y, depth, dip)
-    values = jax.vmap(uplift, in_axes=(0, None, None, None))(xs, trace_y, depth, dip)
+    grads = jax.jit(jax.vmap(jax.grad(uplift, argnums=(0, 1, 2, 3)), in_axes=(0, None, None, None)))(xs, trace_y, depth, dip)
+    values = jax.jit(jax.vmap(uplift, in_axes=(0, None, None, None)))(xs, trace_y, depth, dip)
     assert np.all(np.isfinite(values))
     for grad in grads:
         assert np.all(np.isfinite(grad))
 
     vertical = dict(length=20e3, width=width, strike_slip=1.0, dip_slip=1.0, opening=0.0)
     y = jnp.linspace(-10e3, 10e3, 9)
-    at_90 = okada_local(7e3, y, depth=12e3, dip=90.0, **vertical)[2]
-    near_90 = okada_local(7e3, y, depth=12e3, dip=90.0 - 1e-5, **vertical)[2]
-    gradient_dip = jax.vmap(jax.grad(lambda y, dip: okada_local(7e3, y, depth=12e3, dip=dip, **vertical)[2], argnums=(0, 1)),
-                            in_axes=(0, None))(y, 90.0)
+    vertical_uplift = jax.jit(lambda y, dip: okada_local(7e3, y, depth=12e3, dip=dip, **vertical)[2])
+    at_90 = vertical_uplift(y, 90.0)
+    near_90 = vertical_uplift(y, 90.0 - 1e-5)
+    gradient_dip = jax.jit(jax.vmap(jax.grad(vertical_uplift, argnums=(0, 1)), in_axes=(0, None)))(y, 90.0)
     np.testing.assert_allclose(at_90, near_90, atol=1e-5 * float(jnp.abs(at_90).max()))
     assert all(np.all(np.isfinite(g)) for g in gradient_dip)
 
 
-def test_okada_batched_faults_equal_sum_of_single_faults():
+def test_okada_batched_faults_equal_sum_of_single_faults(x64):
     """Many faults: ``initial_elevation`` of a batch (vmap) equals the sum over a Python loop of single faults."""
     grid = Grid(nx=30, ny=20, dx=2e3, x0=-30e3, y0=-20e3)
     parameters = dict(
@@ -122,7 +121,7 @@ def test_okada_batched_faults_equal_sum_of_single_faults():
     )
     batch = Fault(**{k: jnp.asarray(v) for k, v in parameters.items()})
     summed = sum(initial_elevation(Fault(**{k: v[i] for k, v in parameters.items()}), grid) for i in range(3))
-    np.testing.assert_allclose(initial_elevation(batch, grid), summed, rtol=1e-5, atol=1e-7)
+    np.testing.assert_allclose(initial_elevation(batch, grid), summed, rtol=1e-10, atol=1e-13)
 
 
 def test_okada_horizontal_contribution_on_slope():
@@ -135,7 +134,7 @@ def test_okada_horizontal_contribution_on_slope():
     fault = Fault(x=0.0, y=0.0, depth=8e3, strike=0.0, dip=20.0, rake=90.0, slip=4.0, length=20e3, width=10e3)
     vertical_only = initial_elevation(fault, grid)
     with_horizontal = initial_elevation(fault, grid, depth, horizontal=True)
-    east = fault_displacement(fault, jnp.asarray(x), jnp.asarray(grid.mesh()[1]))[0]
+    east = jax.jit(fault_displacement)(fault, jnp.asarray(x), jnp.asarray(grid.mesh()[1]))[0]
     np.testing.assert_allclose(with_horizontal - vertical_only, slope * east, rtol=1e-4, atol=1e-6)
 
 
