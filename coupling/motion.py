@@ -100,7 +100,8 @@ def _make_vector_field(config: RigidConfig):
         acceleration = (force + contact_force) / mass[:, None] + params.gravity[None, :]
         total_moment = moment + contact_moment
         if d == 2:
-            return velocity, angular_velocity, acceleration, total_moment / inertia, contact_force, contact_moment
+            angular_acceleration = total_moment * inverse_inertia
+            return velocity, angular_velocity, acceleration, angular_acceleration, contact_force, contact_moment
         body_omega = jnp.einsum("bji,bj->bi", rotation, angular_velocity)
         body_momentum = jnp.einsum("bij,bj->bi", inertia, body_omega)
         body_moment = jnp.einsum("bji,bj->bi", rotation, total_moment) - jnp.cross(body_omega, body_momentum)
@@ -139,7 +140,7 @@ def advance_bodies(
     """
     d = config.dimension
     properties = mass_properties(bodies, params, config)
-    inverse_inertia = properties.inertia if d == 2 else jnp.linalg.inv(properties.inertia)
+    inverse_inertia = 1.0 / properties.inertia if d == 2 else jnp.linalg.inv(properties.inertia)
     args = (
         bodies.offset,
         bodies.body_index,
@@ -170,6 +171,7 @@ def advance_bodies(
             norm=_kinematic_norm,
         ),
         max_steps=config.max_substeps,
+        adjoint=diffrax.ForwardMode() if config.differentiation == "forward" else diffrax.RecursiveCheckpointAdjoint(),
         throw=False,
     )
     position, orientation, velocity, angular_velocity, impulse, angular_impulse = (leaf[-1] for leaf in solution.ys)

@@ -42,6 +42,8 @@ class RigidConfig:
         relative_tolerance, absolute_tolerance: diffrax PID-controller tolerances of the body ODE
             (absolute tolerance in SI units of the state: m, rad, m/s, rad/s).
         max_substeps: most adaptive sub-steps allowed inside one fluid step.
+        differentiation: "reverse" (jax.grad / jax.vjp through the solver, recursive checkpointing) or "forward"
+            (jax.jvp / jax.jacfwd); diffrax supports one or the other per solve.
     """
 
     dimension: int
@@ -52,6 +54,7 @@ class RigidConfig:
     relative_tolerance: float = 1e-6
     absolute_tolerance: float = 1e-9
     max_substeps: int = 4096
+    differentiation: str = "reverse"
 
     def __post_init__(self):
         if self.dimension not in (2, 3):
@@ -70,6 +73,8 @@ class RigidConfig:
             raise ValueError(f"RigidConfig.absolute_tolerance must be > 0, got {self.absolute_tolerance}")
         if self.max_substeps < 1:
             raise ValueError(f"RigidConfig.max_substeps must be ≥ 1, got {self.max_substeps}")
+        if self.differentiation not in ("reverse", "forward"):
+            raise ValueError(f"RigidConfig.differentiation must be 'reverse' or 'forward', got {self.differentiation!r}")
 
     @property
     def angular_size(self) -> int:

@@ -12,7 +12,7 @@ from experiments import hertz_drop
 @pytest.fixture(scope="module")
 def drop(tmp_path_factory):
     out = tmp_path_factory.mktemp("hertz_drop")
-    hertz_drop.main(["--dimension", "2", "--out", str(out), "--json", str(out / "summary.json")])
+    hertz_drop.main(["--dimension", "2", "--height", "0.005", "--out", str(out), "--json", str(out / "summary.json")])
     return out
 
 
