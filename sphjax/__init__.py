@@ -5,6 +5,7 @@ evolves); ``make_step(config)`` gives the pure step ``step(state, params) -> (st
 """
 
 from .boundary import free_surface, held_at_zero, wetted_walls
+from .io import RunWriter, read_diagnostics, read_metadata, read_snapshots
 from .isph import (
     DEFAULT_RELAXATION,
     ISPHConfig,
@@ -49,6 +50,7 @@ __all__ = [
     "NeighborList",
     "Pairs",
     "Particles",
+    "RunWriter",
     "SimulationError",
     "SolveInfo",
     "StepDiagnostics",
@@ -68,6 +70,9 @@ __all__ = [
     "make_particles",
     "make_step",
     "perturbed_lattice",
+    "read_diagnostics",
+    "read_metadata",
+    "read_snapshots",
     "position_divergence",
     "rollout",
     "simulate",
