@@ -11,6 +11,8 @@ for every dx of depth, so the force per metre of depth is F / dx.  A flat face o
 evenly is a spring N k δ^(3/2) (3D) or (N / dx) k δ^(3/2) per metre (2D): with N ∝ A / dx^(d−1) and k ∝ √dx the
 face stiffness scales as A dx^(−3/2) in 3D and L dx^(−1/2) per metre in 2D, so it grows as the particles get finer.
 The force acts at the contact point (on the plane, or midway between the two spheres), which gives the moment.
+Contacts with fixed particles are summed over all (body particle, fixed particle) pairs, a dense
+particles × walls array evaluated at every sub-step: fine for small piers, a neighbour list for large ones.
 """
 
 import jax

@@ -74,7 +74,9 @@ class RigidConfig:
         if self.max_substeps < 1:
             raise ValueError(f"RigidConfig.max_substeps must be ≥ 1, got {self.max_substeps}")
         if self.differentiation not in ("reverse", "forward"):
-            raise ValueError(f"RigidConfig.differentiation must be 'reverse' or 'forward', got {self.differentiation!r}")
+            raise ValueError(
+                f"RigidConfig.differentiation must be 'reverse' or 'forward', got {self.differentiation!r}"
+            )
 
     @property
     def angular_size(self) -> int:

@@ -1,6 +1,7 @@
 """Refusal of bad rigid-body input on the host, before anything is compiled."""
 
 import numpy as np
+from scipy.spatial import cKDTree
 
 from coupling.rigid import Bodies, RigidConfig, RigidParams, particle_positions
 
@@ -56,19 +57,18 @@ def validate(bodies: Bodies, params: RigidParams, config: RigidConfig) -> None:
                 f"(RigidParams.plane_point/plane_normal; particle gap {gap[particle, plane]:.3g} m < dx/2)"
             )
     if config.wall_particle_count:
-        walls = np.asarray(params.wall_particle_position)
-        distance = np.linalg.norm(positions[:, None, :] - walls[None], axis=-1)
-        overlap = distance < dx - slack
-        if np.any(overlap):
-            particle, wall = np.argwhere(overlap)[0]
+        distance, wall = cKDTree(np.asarray(params.wall_particle_position)).query(positions)
+        overlap = np.flatnonzero(distance < dx - slack)
+        if overlap.size:
+            particle = overlap[0]
             raise ValueError(
-                f"Bodies: body {index[particle]} overlaps fixed particle {wall} at the start "
-                f"(RigidParams.wall_particle_position; distance {distance[particle, wall]:.3g} m < dx)"
+                f"Bodies: body {index[particle]} overlaps fixed particle {wall[particle]} at the start "
+                f"(RigidParams.wall_particle_position; distance {distance[particle]:.3g} m < dx)"
             )
-    if nb > 1:
-        for body in range(nb - 1):
-            mine, others = positions[index == body], positions[index > body]
-            distance = np.linalg.norm(mine[:, None, :] - others[None], axis=-1)
-            if np.any(distance < dx - slack):
-                other = index[index > body][np.argwhere(distance < dx - slack)[0][1]]
-                raise ValueError(f"Bodies: body {body} overlaps body {other} at the start (particles closer than dx)")
+    for body in range(nb - 1):
+        others = index > body
+        distance, nearest = cKDTree(positions[others]).query(positions[index == body])
+        overlap = np.flatnonzero(distance < dx - slack)
+        if overlap.size:
+            other = index[others][nearest[overlap[0]]]
+            raise ValueError(f"Bodies: body {body} overlaps body {other} at the start (particles closer than dx)")
