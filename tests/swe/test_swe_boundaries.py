@@ -12,7 +12,9 @@ AMPLITUDE = 0.5
 
 
 def _pulse_run(boundaries, nonlinear):
-    """An eastward Gaussian pulse in a 1D channel of still depth 50 m; returns (initial peak, final max |eta|)."""
+    """An eastward Gaussian pulse in a 1D channel of still depth 50 m, run until it should have left through
+    the east edge; returns the largest |eta| (m) left in the eastern 60 % of the channel, where a reflection
+    from the east edge would be (a weak westward wave from the initial condition is then near the west end)."""
     dx = 50.0
     grid = Grid(nx=200, dx=dx)
     x = grid.x_centres()
@@ -26,18 +28,18 @@ def _pulse_run(boundaries, nonlinear):
     state = initial_state(config, params, jnp.asarray(eta[None, :], jnp.float32), jnp.asarray(velocity[None, :], jnp.float32))
     travel = (grid.nx * dx - centre + 3 * width) / celerity
     final, _ = simulate(config, params, state, int(1.2 * travel / config.time_step))
-    return float(np.abs(np.asarray(final.elevation)).max())
+    return float(np.abs(np.asarray(final.elevation)[0, x > 4000.0]).max())
 
 
 @pytest.mark.parametrize("nonlinear", [False, True], ids=["linear", "nonlinear"])
 def test_open_edge_lets_a_long_wave_leave(nonlinear):
-    """A pulse leaving through an open (radiating) edge reflects less than 5 % of its amplitude."""
-    assert _pulse_run(Boundaries(east="open"), nonlinear) < 0.05 * AMPLITUDE
+    """A pulse leaving through an open (radiating) edge reflects less than 2 % of its amplitude."""
+    assert _pulse_run(Boundaries(east="open"), nonlinear) < 0.02 * AMPLITUDE
 
 
 def test_sponge_edge_absorbs_a_long_wave():
-    """A pulse entering a 40-cell sponge in front of an open edge leaves less than 3 % of its amplitude."""
-    assert _pulse_run(Boundaries(east="sponge", sponge_cells=40, sponge_rate=0.1), True) < 0.03 * AMPLITUDE
+    """A pulse entering a 40-cell sponge in front of an open edge sends back less than 0.2 % of its amplitude."""
+    assert _pulse_run(Boundaries(east="sponge", sponge_cells=40, sponge_rate=0.1), True) < 0.002 * AMPLITUDE
 
 
 def test_wall_reflects_a_long_wave():
