@@ -83,7 +83,7 @@ def dam_break_2d():
         front = surge_front(x, y, np.asarray(particles.is_fluid), scene.description["spacing"], a=a)
         history.append((float(dimensionless_time(float(state.time), a)), front))
 
-    steps = int(round(0.7 / scene.config.dt))
+    steps = int(round(0.685 / scene.config.dt))
     chunk = max(1, int(round(0.015 / scene.config.dt)))
     simulate(scene.state, scene.params, scene.config, steps=steps, chunk=chunk, callback=record, progress=False)
     return np.asarray(history)
