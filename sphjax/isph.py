@@ -64,7 +64,7 @@ class ISPHConfig:
     smoothing_ratio: float = 1.3
     neighbor_capacity: int = 0
     cell_capacity: int = 0
-    ppe_rtol: float = 1e-4
+    ppe_rtol: float = 1e-3
     ppe_max_iterations: int = 2000
     free_surface_threshold: float = 0.75
     cfl_limit: float = 0.25
