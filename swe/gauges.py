@@ -151,24 +151,25 @@ class GaugeFile:
         for key, value in (extra or {}).items():
             handle.attrs[key] = value if isinstance(value, (int, float, str)) else json.dumps(value)
         count = len(gauges.points)
+        points = np.asarray(gauges.points, dtype=np.float64).reshape(-1, 2)
         line = gauges.line_positions()
-        handle.create_dataset("time", shape=(0,), maxshape=(None,), dtype="f8")
-        points = handle.create_group("points")
-        points.create_dataset("position", data=np.asarray(gauges.points, dtype=np.float64).reshape(-1, 2))
-        points.create_dataset("still_water_depth", data=np.asarray(interpolate(config.grid, params.depth, np.asarray(gauges.points).reshape(-1, 2))))
-        points.create_dataset("elevation", shape=(0, count), maxshape=(None, count), dtype="f8")
-        interface = handle.create_group("interface")
-        interface.create_dataset("position", data=line)
         distance = np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(line, axis=0).T))]) if len(line) else line[:, 0]
-        interface.create_dataset("distance", data=distance)
-        interface.create_dataset("still_water_depth", data=np.asarray(interpolate(config.grid, params.depth, line)))
-        for name in ("elevation", "velocity_x", "velocity_y"):
-            interface.create_dataset(name, shape=(0, len(line)), maxshape=(None, len(line)), dtype="f8")
-        for name, unit in (("time", "s"),):
-            handle[name].attrs["units"] = unit
-        points["elevation"].attrs["units"] = "m"
-        for name, unit in (("elevation", "m"), ("velocity_x", "m/s"), ("velocity_y", "m/s"), ("still_water_depth", "m"), ("distance", "m"), ("position", "m")):
-            interface[name].attrs["units"] = unit
+        datasets = {
+            "time": dict(shape=(0,), maxshape=(None,), units="s"),
+            "points/position": dict(data=points, units="m"),
+            "points/still_water_depth": dict(data=np.asarray(interpolate(config.grid, params.depth, points)), units="m"),
+            "points/elevation": dict(shape=(0, count), maxshape=(None, count), units="m"),
+            "interface/position": dict(data=line, units="m"),
+            "interface/distance": dict(data=distance, units="m"),
+            "interface/still_water_depth": dict(data=np.asarray(interpolate(config.grid, params.depth, line)), units="m"),
+            "interface/elevation": dict(shape=(0, len(line)), maxshape=(None, len(line)), units="m"),
+            "interface/velocity_x": dict(shape=(0, len(line)), maxshape=(None, len(line)), units="m/s"),
+            "interface/velocity_y": dict(shape=(0, len(line)), maxshape=(None, len(line)), units="m/s"),
+        }
+        for name, spec in datasets.items():
+            units = spec.pop("units")
+            handle.create_dataset(name, dtype="f8", **spec)
+            handle[name].attrs["units"] = units
 
     def append(self, times: np.ndarray, records: GaugeRecord) -> None:
         """Append a chunk of samples taken at ``times`` (s)."""

@@ -8,9 +8,9 @@ the still-water depth ``h``.
     du/dt + u du/dx + v du/dy + g deta/dx + g n² u |u| / D^(4/3) = 0   (and v likewise)
 
 Continuity is in flux form with the face flux ``M = D_up u`` carried by the upwind total depth, and the
-advection is the momentum-conserving upwind form of Stelling & Duinmeijer (2003): with it the scheme is
-mass-conservative, keeps depths non-negative, stays stable in supercritical flow (dam breaks, run-down)
-and moves the wet/dry front without special cases. Manning friction is implicit in the new velocity with
+advection is the upwind form of Stelling & Duinmeijer (2003), momentum-conserving where the flow slows down
+and energy-head where it speeds up: with it the scheme is mass-conservative, keeps depths non-negative,
+stays stable in supercritical flow (dam breaks, run-down) and moves the wet/dry front without special cases. Manning friction is implicit in the new velocity with
 ``|u|`` lagged. Cells shallower than ``minimum_depth`` are dry; a face carries flow only when the water on
 its upwind side stands above the higher of the two bottoms. The linear option drops advection and uses the
 still-water depth at faces (deep water, no moving shoreline).
@@ -295,7 +295,7 @@ def _momentum(config, eta, depth, manning, velocity, flux, across_velocity, acro
             speed_squared = speed_squared + mean_across * mean_across
         moving = speed_squared > 0
         speed = jnp.where(moving, jnp.sqrt(jnp.where(moving, speed_squared, 1.0)), 0.0)
-        new = new / (1.0 + dt * g * manning * manning * speed / mean_depth ** (4.0 / 3.0))
+        new = new / (1.0 + dt * g * manning * manning * speed * jnp.exp(-4.0 / 3.0 * jnp.log(mean_depth)))
     return jnp.where(active, new, 0.0)
 
 
