@@ -99,8 +99,10 @@ def run_tank(scene, duration: float, sample_seconds: float = SAMPLE_SECONDS, pro
     steps = max(1, round(duration / config.dt))
     chunk = max(1, round(sample_seconds / config.dt))
     samples = []
+    stamps = []
 
     def record(current, diagnostics):
+        stamps.append((time.perf_counter(), int(current.step)))
         if float(current.time) >= 0.75 * steps * config.dt - 1e-12:
             samples.append(tank_snapshot(current, params, config, depth, width))
 
@@ -123,6 +125,7 @@ def run_tank(scene, duration: float, sample_seconds: float = SAMPLE_SECONDS, pro
             result["warnings"] = _warnings(caught)
             return result
     result["wall_s"] = time.perf_counter() - t0
+    result["stepping_s"] = stepping_seconds(stamps, steps, result["wall_s"])
     result["warnings"] = _warnings(caught)
     end = tank_snapshot(final, params, config_out, depth, width)
     mean = {k: float(np.mean([s[k] for s in samples])) for k in samples[0]} if samples else end
@@ -139,8 +142,21 @@ def run_tank(scene, duration: float, sample_seconds: float = SAMPLE_SECONDS, pro
         ppe_iterations_mean=float(np.mean(diagnostics["ppe_iterations"])),
         ppe_iterations_max=int(np.max(diagnostics["ppe_iterations"])),
         ppe_unconverged_steps=int(np.sum(~diagnostics["ppe_converged"])),
+        ppe_residual_max=float(np.max(diagnostics["ppe_residual"])),
+        ppe_residual_above_rtol_steps=int(np.sum(diagnostics["ppe_residual"] > config.ppe_rtol)),
     )
     return result
+
+
+def stepping_seconds(stamps: list[tuple[float, int]], steps: int, wall: float) -> float:
+    """Wall time of ``steps`` steps estimated from the chunks after the first (which includes compilation).
+
+    ``stamps`` are (perf_counter, step count) pairs taken at the end of each chunk.
+    """
+    if len(stamps) < 2 or stamps[-1][1] == stamps[0][1]:
+        return wall
+    (t_first, s_first), (t_last, s_last) = stamps[0], stamps[-1]
+    return (t_last - t_first) / (s_last - s_first) * steps
 
 
 def _warnings(caught) -> list[dict]:

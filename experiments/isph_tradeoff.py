@@ -11,7 +11,7 @@ Each factor is varied alone:
   1.0 with ``cfl_limit`` raised to 0.5 and 1.0, and 1.5 with ``cfl_limit = 1`` (refused);
 * PPE relative tolerance: 1e-2, 1e-4, 1e-6;
 * relaxation coefficient alpha: 0, 0.01, 0.1, 1;
-* precision: float32, float64 (``jax.enable_x64``).
+* precision: float32, float64 (``jax.enable_x64``), and both again at PPE tolerance 1e-6.
 
 Each setting runs two scenes through ``sphjax.simulate``:
 
@@ -23,10 +23,12 @@ Each setting runs two scenes through ``sphjax.simulate``:
   RMS of p - rho0 g (H - y) over interior fluid particles relative to rho0 g H, averaged over the
   last quarter of the run (``experiments.calibrate_alpha.run_tank``).
 
-Wall times are of the whole ``simulate`` call, compilation included ("wall s"), and an estimate of the
-stepping alone (the chunks after the first, scaled to all steps). A setting that fails is part of the
+Wall times are of the whole ``simulate`` call, compilation included ("wall s"; a setting that changes
+only params, such as alpha, reuses the compiled step of an earlier one), and an estimate of the stepping
+alone (the chunks after the first, scaled to all steps: "step s"), which the plot uses. A setting that fails is part of the
 result: ``ValueError`` (refused before compiling) and ``sphjax.SimulationError`` (stopped while running)
-are caught and their message recorded, as are warnings (``sphjax.ConvergenceWarning``, CFL warnings).
+are caught and their message recorded, as are warnings (``sphjax.ConvergenceWarning``, CFL warnings)
+and the steps whose true PPE residual (``StepDiagnostics.ppe_residual``) ended above the tolerance.
 Writes JSON and a PNG (error against wall time, one marker per factor).
 """
 
@@ -41,6 +43,7 @@ import warnings
 
 import jax
 import matplotlib
+import matplotlib.ticker
 import numpy as np
 
 matplotlib.use("Agg")
@@ -48,7 +51,7 @@ import matplotlib.pyplot as plt
 
 import sphjax
 from experiments import martin_moyce
-from experiments.calibrate_alpha import _warnings, run_tank
+from experiments.calibrate_alpha import _warnings, run_tank, stepping_seconds
 from sphjax.scenes import dam_break, hydrostatic_tank
 
 T_END = 0.68
@@ -71,6 +74,7 @@ def settings(quick: bool) -> list[tuple[str, str, dict]]:
     out += [("rtol", f"{t:g}", {"rtol": t}) for t in (1e-2, 1e-4, 1e-6)]
     out += [("alpha", f"{a:g}", {"alpha": a}) for a in (0.0, 0.01, 0.1, 1.0)]
     out += [("precision", p, {"precision": p}) for p in ("float32", "float64")]
+    out += [("precision", f"{p}, rtol 1e-6", {"precision": p, "rtol": 1e-6}) for p in ("float32", "float64")]
     return out
 
 
@@ -130,11 +134,7 @@ def run_dam_break(values: dict) -> dict:
     wall = time.perf_counter() - t0
     T = martin_moyce.dimensionless_time(np.asarray(times), a=a)
     unshifted, shifted = martin_moyce.front_rms_pair(T, np.asarray(fronts))
-    if len(stamps) > 1:
-        (t_first, s_first), (t_last, s_last) = stamps[0], stamps[-1]
-        stepping = (t_last - t_first) / (s_last - s_first) * steps
-    else:
-        stepping = wall
+    stepping = stepping_seconds(stamps, steps, wall)
     result.update(
         ok=True,
         wall_s=wall,
@@ -145,6 +145,8 @@ def run_dam_break(values: dict) -> dict:
         ppe_iterations_mean=float(np.mean(diagnostics["ppe_iterations"])),
         ppe_iterations_max=int(np.max(diagnostics["ppe_iterations"])),
         ppe_unconverged_steps=int(np.sum(~diagnostics["ppe_converged"])),
+        ppe_residual_max=float(np.max(diagnostics["ppe_residual"])),
+        ppe_residual_above_rtol_steps=int(np.sum(diagnostics["ppe_residual"] > values["rtol"])),
         density_error_max=float(np.max(diagnostics["density_error"])),
         cfl_max=float(np.max(diagnostics["cfl"])),
         warnings=_warnings(caught),
@@ -171,79 +173,105 @@ def run_setting(values: dict) -> dict:
     return {"dam_break": run_dam_break(values), "tank": run_tank_setting(values)}
 
 
-def _outcome(r: dict) -> str:
+def _outcome(r: dict, rtol: float) -> str:
     if not r["ok"]:
         return f"{r['error']}: {r['message']}"
-    if r.get("warnings"):
-        return "; ".join(f"{w['count']} {w['category']} (first: {w['first']})" for w in r["warnings"])
-    return "ok"
+    notes = [f"{w['count']} {w['category']} (first: {w['first']})" for w in r.get("warnings", [])]
+    above = r.get("ppe_residual_above_rtol_steps", 0)
+    if above:
+        notes.append(
+            f"true PPE residual above rtol = {rtol:g} on {above} of {r['steps']} steps (max {r['ppe_residual_max']:.2e}) "
+            f"with {r['ppe_unconverged_steps']} steps flagged unconverged"
+        )
+    return "; ".join(notes) or "ok"
 
 
 def print_table(rows: list[dict]) -> None:
     print(
         f"\n{'factor':<9} {'value':<16} {'N':>6} {'steps':>5} {'front rms':>9} {'T+0.175':>7} {'PPE it':>6} "
-        f"{'wall s':>7} {'step s':>7} | {'p err':>7} {'wall s':>6}"
+        f"{'resid':>7} {'wall s':>7} {'step s':>7} | {'p err':>7} {'wall s':>6} {'step s':>6}"
     )
     for row in rows:
         d, t = row["dam_break"], row["tank"]
         if d["ok"]:
             dam = (
                 f"{d['particles']:>6} {d['steps']:>5} {d['front_rms_unshifted']:>9.3f} {d['front_rms_shifted']:>7.3f} "
-                f"{d['ppe_iterations_mean']:>6.1f} {d['wall_s']:>7.1f} {d['stepping_s']:>7.1f}"
+                f"{d['ppe_iterations_mean']:>6.1f} {d['ppe_residual_max']:>7.1e} {d['wall_s']:>7.1f} "
+                f"{d['stepping_s']:>7.1f}"
             )
         else:
-            dam = f"{d.get('particles', ''):>6} {d.get('steps', ''):>5} {'—':>9} {'—':>7} {'':>6} {d['wall_s']:>7.1f} {'':>7}"
-        tank = f"{t['pressure_error_mean']:>7.4f} {t['wall_s']:>6.1f}" if t["ok"] else f"{'—':>7} {t['wall_s']:>6.1f}"
+            dam = (
+                f"{d.get('particles', ''):>6} {d.get('steps', ''):>5} {'—':>9} {'—':>7} {'':>6} {'':>7} "
+                f"{d['wall_s']:>7.1f} {'':>7}"
+            )
+        tank = (
+            f"{t['pressure_error_mean']:>7.4f} {t['wall_s']:>6.1f} {t['stepping_s']:>6.1f}"
+            if t["ok"]
+            else f"{'—':>7} {t['wall_s']:>6.1f}"
+        )
         print(f"{row['factor']:<9} {row['label']:<16} {dam} | {tank}")
     print("\noutcomes (dam break / tank):")
     for row in rows:
-        d, t = _outcome(row["dam_break"]), _outcome(row["tank"])
+        rtol = row["values"]["rtol"]
+        d, t = _outcome(row["dam_break"], rtol), _outcome(row["tank"], rtol)
         if d != "ok" or t != "ok":
             print(f"  {row['factor']} {row['label']}:\n    dam break: {d}\n    tank: {t}")
 
 
+def _tag(row: dict) -> str:
+    """A point's label: the varied value, or "default" (drawn once, by the spacing factor)."""
+    if row["values"] == DEFAULT:
+        return "default" if row["factor"] == "spacing" else ""
+    return row["label"]
+
+
 def plot(rows: list[dict], path: str) -> None:
+    """Error against wall time: front RMS (filled: T + 0.175, hollow: unshifted) and tank pressure error."""
     markers = {"spacing": "o", "cfl": "s", "rtol": "^", "alpha": "D", "precision": "v"}
-    fig, axes = plt.subplots(1, 2, figsize=(11, 4.5))
-    for factor, marker in markers.items():
+    fig, axes = plt.subplots(1, 2, figsize=(12, 5))
+    for k, (factor, marker) in enumerate(markers.items()):
+        colour = f"C{k}"
         sel = [r for r in rows if r["factor"] == factor]
         dam = [r for r in sel if r["dam_break"]["ok"]]
         tank = [r for r in sel if r["tank"]["ok"]]
         if dam:
-            xs = [r["dam_break"]["wall_s"] for r in dam]
-            ys = [r["dam_break"]["front_rms_shifted"] for r in dam]
-            axes[0].scatter(xs, ys, marker=marker, label=factor)
-            for r, x, y in zip(dam, xs, ys):
-                axes[0].annotate(
-                    r["label"].split(" ")[0], (x, y), fontsize=7, xytext=(3, 3), textcoords="offset points"
-                )
+            xs = [r["dam_break"]["stepping_s"] for r in dam]
+            shifted = [r["dam_break"]["front_rms_shifted"] for r in dam]
+            unshifted = [r["dam_break"]["front_rms_unshifted"] for r in dam]
+            axes[0].scatter(xs, shifted, marker=marker, color=colour, label=f"{factor} (T + 0.175)")
+            axes[0].scatter(xs, unshifted, marker=marker, facecolors="none", edgecolors=colour)
+            for r, x, y in zip(dam, xs, shifted):
+                axes[0].annotate(_tag(r), (x, y), fontsize=6, xytext=(3, 3), textcoords="offset points")
         if tank:
-            xs = [r["tank"]["wall_s"] for r in tank]
+            xs = [r["tank"]["stepping_s"] for r in tank]
             ys = [r["tank"]["pressure_error_mean"] for r in tank]
-            axes[1].scatter(xs, ys, marker=marker, label=factor)
+            axes[1].scatter(xs, ys, marker=marker, color=colour, label=factor)
             for r, x, y in zip(tank, xs, ys):
-                axes[1].annotate(
-                    r["label"].split(" ")[0], (x, y), fontsize=7, xytext=(3, 3), textcoords="offset points"
-                )
+                axes[1].annotate(_tag(r), (x, y), fontsize=6, xytext=(3, 3), textcoords="offset points")
     axes[0].set(
         xscale="log",
         yscale="log",
-        xlabel="wall time, whole run (s)",
-        ylabel="surge-front RMS vs Martin & Moyce (T + 0.175)",
-        title="2D dam break to T = 3",
+        xlabel="stepping wall time, compilation excluded (s)",
+        ylabel="surge-front RMS vs Martin & Moyce (hollow: unshifted)",
+        title=f"2D dam break to t = {T_END} s (T = 3)",
     )
     axes[1].set(
         xscale="log",
         yscale="log",
-        xlabel="wall time, whole run (s)",
+        xlabel="stepping wall time, compilation excluded (s)",
         ylabel="hydrostatic pressure RMS / (rho0 g H)",
-        title="still-water tank, 1 s",
+        title=f"still-water tank, {TANK_SECONDS:g} s",
     )
     for ax in axes:
         ax.grid(True, which="both", alpha=0.3)
-        ax.legend(fontsize=8)
+        for axis in (ax.xaxis, ax.yaxis):
+            axis.set_major_formatter(matplotlib.ticker.FormatStrFormatter("%g"))
+            axis.set_minor_locator(matplotlib.ticker.LogLocator(base=10, subs=(2.0, 5.0)))
+            axis.set_minor_formatter(matplotlib.ticker.FormatStrFormatter("%g"))
+        ax.legend(fontsize=7)
     fig.suptitle(
-        f"sphjax ISPH: one factor at a time around a/20, CFL 0.2, rtol 1e-4, alpha {DEFAULT['alpha']:g}, float32",
+        f"sphjax ISPH, one factor at a time around a/20, CFL 0.2, rtol 1e-4, alpha {DEFAULT['alpha']:g}, float32"
+        " (2 shared CPU cores)",
         fontsize=9,
     )
     fig.tight_layout()
