@@ -143,9 +143,13 @@ def run(
     the chunk is replayed to report step, field and cell, the run stops and the last good state is returned
     in :class:`RunResult` (``failure`` set; nothing raised unless :meth:`RunResult.raise_for_failure`).
     """
+    if not isinstance(steps, int) or steps < 1:
+        raise ValueError(f"steps must be an integer >= 1, got {steps!r}")
+    if chunk_steps is not None and (not isinstance(chunk_steps, int) or chunk_steps < 1):
+        raise ValueError(f"chunk_steps must be an integer >= 1, got {chunk_steps!r}")
     check_inputs(config, params, state)
     gauges.check_inside(config.grid)
-    chunk_steps = min(steps, chunk_steps or max(gauges.cadence, 100 * gauges.cadence))
+    chunk_steps = min(steps, chunk_steps or 100 * gauges.cadence)
     if chunk_steps % gauges.cadence or steps % gauges.cadence:
         raise ValueError(f"steps and chunk_steps must be multiples of Gauges.cadence = {gauges.cadence}")
 
