@@ -12,12 +12,9 @@ from pathlib import Path
 
 import jax.numpy as jnp
 import matplotlib
+import numpy as np
 
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
-
-from swe import (  # noqa: E402
+from swe import (
     Boundaries,
     Fault,
     GaugeFile,
@@ -34,6 +31,9 @@ from swe import (  # noqa: E402
     water_volume,
 )
 
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402  (after choosing the Agg backend)
+
 COAST = SyntheticCoast()
 GAUGE_NAMES = ("offshore", "shelf", "bay mouth", "inner bay")
 GAUGE_POINTS = ((40_000.0, 0.0), (25_000.0, 0.0), (10_000.0, 0.0), (5_000.0, 0.0))
@@ -46,11 +46,10 @@ def build_scene(cell_size: float, slip: float, manning: float):
     depth = jnp.asarray(synthetic_coast(grid, COAST), jnp.float32)
     params = SWEParams(depth=depth, manning=jnp.asarray(manning, jnp.float32))
     boundaries = Boundaries(west="wall", east="sponge", south="open", north="open", sponge_cells=max(4, int(3_000.0 / cell_size)))
-    probe = SWEConfig(grid=grid, time_step=1.0, boundaries=boundaries)
     fault = Fault(x=45_000.0, y=0.0, depth=10_000.0, strike=0.0, dip=15.0, rake=90.0, slip=slip, length=30_000.0, width=15_000.0)
     uplift = initial_elevation(fault, grid, depth, horizontal=True)
-    state_probe = initial_state(SWEConfig(grid=grid, time_step=1e-3, boundaries=boundaries), params, uplift)
-    time_step = 0.8 * stable_time_step(probe, params, state_probe)
+    probe = SWEConfig(grid=grid, time_step=1e-3, boundaries=boundaries)
+    time_step = 0.8 * stable_time_step(probe, params, initial_state(probe, params, uplift))
     config = SWEConfig(grid=grid, time_step=time_step, boundaries=boundaries)
     state = initial_state(config, params, uplift)
     bay_x = COAST.coast_x - 0.5 * COAST.bay_length
@@ -145,6 +144,7 @@ def main(argv=None) -> dict:
         "wall_s": wall,
         "cell_updates_per_s": config.grid.nx * config.grid.ny * steps / wall,
         "max_courant": result.courant,
+        "fault": {name: float(getattr(fault, name)) for name in ("x", "y", "depth", "strike", "dip", "rake", "slip", "length", "width")},
         "initial_uplift_max_m": float(np.asarray(state.elevation)[depth > 0].max()),
         "max_run_up_in_bay_m": float(highest[bay_land].max()) if bay_land.any() else 0.0,
         "flooded_land_cells": int(flooded_land.sum()),

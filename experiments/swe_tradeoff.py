@@ -16,12 +16,12 @@ from pathlib import Path
 import jax
 import jax.numpy as jnp
 import matplotlib
+import numpy as np
+
+from swe import Boundaries, Grid, SWEConfig, SWEParams, check_inputs, initial_state, run, simulate, stable_time_step
 
 matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
-
-from swe import Boundaries, Grid, SWEConfig, SWEParams, check_inputs, initial_state, run, simulate, stable_time_step  # noqa: E402
+import matplotlib.pyplot as plt  # noqa: E402  (after choosing the Agg backend)
 
 GRAVITY = 9.81
 DEPTH = 1.0
