@@ -236,8 +236,10 @@ def check_inputs(state: ISPHState, params: ISPHParams, config: ISPHConfig) -> No
     position = np.asarray(particles.position)[np.asarray(particles.active)]
     if position.size == 0:
         raise ValueError("particles.active: no active particle")
-    if not np.all(np.isfinite(position)):
-        raise ValueError("particles.position: contains non-finite values")
+    for name in ("position", "velocity", "pressure"):
+        values = np.asarray(getattr(particles, name))[np.asarray(particles.active)]
+        if not np.all(np.isfinite(values)):
+            raise ValueError(f"particles.{name}: contains non-finite values")
     lo, hi = np.asarray(config.domain_lo), np.asarray(config.domain_hi)
     outside = np.any((position < lo) | (position >= hi), axis=1)
     if np.any(outside):
