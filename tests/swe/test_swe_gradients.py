@@ -68,3 +68,17 @@ def test_vmap_over_faults_equals_loop():
     looped = jnp.stack([single(s, manning, k, p) for s, k, p in zip(slips, strikes, positions)])
     np.testing.assert_allclose(batched, looped, rtol=1e-5)
     assert len(set(np.round(np.asarray(looped), 6))) == 3
+
+
+def test_checkpointed_rollout_gives_the_same_gradient(gradients, x64):
+    """Recomputing each cadence block in the backward pass (``checkpoint=True``) changes memory, not the gradient."""
+    depth = jnp.asarray(_depth())
+
+    def peak(slip):
+        params = SWEParams(depth=depth, manning=jnp.asarray(0.03))
+        state = initial_state(CONFIG, params, initial_elevation(_fault(slip), GRID))
+        _, records = simulate(CONFIG, params, state, STEPS, GAUGES, checkpoint=True)
+        return records.point_elevation[:, 0].max()
+
+    _, d_slip, _, _, _ = gradients
+    np.testing.assert_allclose(float(jax.grad(peak)(jnp.asarray(3.0))), d_slip, rtol=1e-12)
