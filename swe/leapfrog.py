@@ -230,20 +230,22 @@ class _Axis:
         return jnp.pad(array, width, mode="edge")
 
 
-def _face_depth(config, eta, depth, velocity, along: _Axis):
-    """Depth (m) carrying the flux through every face along ``along``: the upwind water level over the
-    higher bottom (nonlinear), or the mean still-water depth (linear); edge faces take the adjacent cell's."""
-    dmin = config.minimum_depth
+def _interior_face_depth(config, eta, depth, inner_velocity, along: _Axis):
+    """Depth (m) carrying the flux through the interior faces along ``along``: the upwind water level over the
+    higher bottom (nonlinear), or the mean still-water depth where both cells are wet (linear)."""
+    low, high = along.low(depth), along.high(depth)
     if config.nonlinear:
-        total = jnp.maximum(depth + eta, 0.0)
         eta_low, eta_high = along.low(eta), along.high(eta)
-        inner = along.inner(velocity)
-        level = jnp.where(inner > 0, eta_low, jnp.where(inner < 0, eta_high, jnp.maximum(eta_low, eta_high)))
-        interior = jnp.maximum(level + jnp.minimum(along.low(depth), along.high(depth)), 0.0)
-    else:
-        total = jnp.where(depth > dmin, depth, 0.0)
-        low, high = along.low(depth), along.high(depth)
-        interior = jnp.where((low > dmin) & (high > dmin), 0.5 * (low + high), 0.0)
+        level = jnp.where(inner_velocity > 0, eta_low, jnp.where(inner_velocity < 0, eta_high, jnp.maximum(eta_low, eta_high)))
+        return jnp.maximum(level + jnp.minimum(low, high), 0.0)
+    dmin = config.minimum_depth
+    return jnp.where((low > dmin) & (high > dmin), 0.5 * (low + high), 0.0)
+
+
+def _face_depth(config, eta, depth, velocity, along: _Axis):
+    """:func:`_interior_face_depth` on every face along ``along``; the edge faces take the adjacent cell's depth."""
+    total = jnp.maximum(depth + eta, 0.0) if config.nonlinear else jnp.where(depth > config.minimum_depth, depth, 0.0)
+    interior = _interior_face_depth(config, eta, depth, along.inner(velocity), along)
     return along.join(along.first(total), interior, along.last(total))
 
 
@@ -274,9 +276,9 @@ def _momentum(config, eta, depth, manning, velocity, flux, across_velocity, acro
     """New velocities (m/s) at the interior faces along ``along``; ``velocity``/``flux`` are the old values
     on these faces, ``across_*`` those on the faces of the other axis (``across`` None for a transect)."""
     g, dt, dmin = config.gravity, config.time_step, config.minimum_depth
-    carrying = along.inner(_face_depth(config, eta, depth, velocity, along))
-    active = carrying > dmin
     old = along.inner(velocity)
+    carrying = _interior_face_depth(config, eta, depth, old, along)
+    active = carrying > dmin
     if config.nonlinear:
         total = jnp.maximum(depth + eta, 0.0)
         mean_depth = jnp.maximum(0.5 * (along.low(total) + along.high(total)), dmin)
