@@ -94,8 +94,11 @@ def main(argv=None) -> list[dict]:
                 for cells in args.sizes:
                     row = measure(int(cells), dimension, scheme == "nonlinear", precision, args.budget)
                     rows.append(row)
-                    print(f"| {dimension}D | {scheme} | {precision} | {row['cells']:.2e} | {row['steps']} | "
-                          f"{row['seconds']:.2f} | {row['cell_updates_per_s']:.3g} |", flush=True)
+                    print(
+                        f"| {dimension}D | {scheme} | {precision} | {row['cells']:.2e} | {row['steps']} | "
+                        f"{row['seconds']:.2f} | {row['cell_updates_per_s']:.3g} |",
+                        flush=True,
+                    )
     if args.json is not None:
         args.json.parent.mkdir(parents=True, exist_ok=True)
         args.json.write_text(json.dumps(rows, indent=2))

@@ -32,7 +32,7 @@ from swe import (
 )
 
 matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402  (after choosing the Agg backend)
+import matplotlib.pyplot as plt
 
 COAST = SyntheticCoast()
 GAUGE_NAMES = ("offshore", "shelf", "bay mouth", "inner bay")
@@ -45,8 +45,12 @@ def build_scene(cell_size: float, slip: float, manning: float):
     grid = Grid(nx=int(round(60_000.0 / cell_size)), ny=int(round(30_000.0 / cell_size)), dx=cell_size, y0=-15_000.0)
     depth = jnp.asarray(synthetic_coast(grid, COAST), jnp.float32)
     params = SWEParams(depth=depth, manning=jnp.asarray(manning, jnp.float32))
-    boundaries = Boundaries(west="wall", east="sponge", south="open", north="open", sponge_cells=max(4, int(3_000.0 / cell_size)))
-    fault = Fault(x=45_000.0, y=0.0, depth=10_000.0, strike=0.0, dip=15.0, rake=90.0, slip=slip, length=30_000.0, width=15_000.0)
+    boundaries = Boundaries(
+        west="wall", east="sponge", south="open", north="open", sponge_cells=max(4, int(3_000.0 / cell_size))
+    )
+    fault = Fault(
+        x=45_000.0, y=0.0, depth=10_000.0, strike=0.0, dip=15.0, rake=90.0, slip=slip, length=30_000.0, width=15_000.0
+    )
     uplift = initial_elevation(fault, grid, depth, horizontal=True)
     probe = SWEConfig(grid=grid, time_step=1e-3, boundaries=boundaries)
     time_step = 0.8 * stable_time_step(probe, params, initial_state(probe, params, uplift))
@@ -78,7 +82,9 @@ def plot_maximum(config, params, state, path: Path):
     shown = np.where(flooded, highest, np.nan)
     extent = [v / 1e3 for v in grid.extent]
     figure, axis = plt.subplots(figsize=(9, 4.8))
-    image = axis.imshow(shown, origin="lower", extent=extent, cmap="viridis", vmin=0.0, vmax=max(np.nanpercentile(shown, 99.5), 0.1))
+    image = axis.imshow(
+        shown, origin="lower", extent=extent, cmap="viridis", vmin=0.0, vmax=max(np.nanpercentile(shown, 99.5), 0.1)
+    )
     axis.contour(grid.x_centres() / 1e3, grid.y_centres() / 1e3, depth, levels=[0.0], colors="k", linewidths=0.8)
     for (x, y), name in zip(GAUGE_POINTS, GAUGE_NAMES):
         axis.plot(x / 1e3, y / 1e3, "r^", ms=5)
@@ -123,8 +129,20 @@ def main(argv=None) -> dict:
     args.out.mkdir(parents=True, exist_ok=True)
     volume_before = float(water_volume(config, state, params))
     started = time.perf_counter()
-    with GaugeFile(args.out / "okada_bay.h5", config, gauges, params, extra={"scene": "okada_bay", "fault_slip": args.slip}) as output:
-        result = run(config, params, state, steps=steps, gauges=gauges, chunk_steps=chunk, output=output, progress=not args.no_progress, description="okada_bay")
+    with GaugeFile(
+        args.out / "okada_bay.h5", config, gauges, params, extra={"scene": "okada_bay", "fault_slip": args.slip}
+    ) as output:
+        result = run(
+            config,
+            params,
+            state,
+            steps=steps,
+            gauges=gauges,
+            chunk_steps=chunk,
+            output=output,
+            progress=not args.no_progress,
+            description="okada_bay",
+        )
         output.finish(result.state, params)
     wall = time.perf_counter() - started
     result.raise_for_failure()
@@ -144,7 +162,10 @@ def main(argv=None) -> dict:
         "wall_s": wall,
         "cell_updates_per_s": config.grid.nx * config.grid.ny * steps / wall,
         "max_courant": result.courant,
-        "fault": {name: float(getattr(fault, name)) for name in ("x", "y", "depth", "strike", "dip", "rake", "slip", "length", "width")},
+        "fault": {
+            name: float(getattr(fault, name))
+            for name in ("x", "y", "depth", "strike", "dip", "rake", "slip", "length", "width")
+        },
         "initial_uplift_max_m": float(np.asarray(state.elevation)[depth > 0].max()),
         "max_run_up_in_bay_m": float(highest[bay_land].max()) if bay_land.any() else 0.0,
         "flooded_land_cells": int(flooded_land.sum()),
@@ -157,7 +178,9 @@ def main(argv=None) -> dict:
             for index, name in enumerate(GAUGE_NAMES)
         },
         "interface_max_elevation_m": float(result.records.line_elevation.max()),
-        "interface_max_speed_m_s": float(np.hypot(result.records.line_velocity_x, result.records.line_velocity_y).max()),
+        "interface_max_speed_m_s": float(
+            np.hypot(result.records.line_velocity_x, result.records.line_velocity_y).max()
+        ),
     }
     plot_maximum(config, params, result.state, args.out / "max_elevation.png")
     plot_gauges(result.times, result.records, args.out / "gauges.png")
@@ -165,15 +188,21 @@ def main(argv=None) -> dict:
         args.json.parent.mkdir(parents=True, exist_ok=True)
         args.json.write_text(json.dumps(metrics, indent=2))
 
-    print(f"okada_bay: {metrics['cells']} cells of {args.cell_size:g} m, {steps} steps of {config.time_step:.3f} s, "
-          f"{metrics['simulated_s']:.0f} s simulated in {wall:.1f} s ({metrics['cell_updates_per_s']:.3g} cell updates/s)")
-    print(f"  initial uplift {metrics['initial_uplift_max_m']:.2f} m; max run-up in the bay {metrics['max_run_up_in_bay_m']:.2f} m; "
-          f"{metrics['flooded_land_cells']} land cells flooded; max Courant {result.courant:.2f}")
+    print(
+        f"okada_bay: {metrics['cells']} cells of {args.cell_size:g} m, {steps} steps of {config.time_step:.3f} s, "
+        f"{metrics['simulated_s']:.0f} s simulated in {wall:.1f} s ({metrics['cell_updates_per_s']:.3g} cell updates/s)"
+    )
+    print(
+        f"  initial uplift {metrics['initial_uplift_max_m']:.2f} m; max run-up in the bay {metrics['max_run_up_in_bay_m']:.2f} m; "
+        f"{metrics['flooded_land_cells']} land cells flooded; max Courant {result.courant:.2f}"
+    )
     for name, gauge in metrics["gauges"].items():
         arrival = "none" if gauge["arrival_s"] is None else f"{gauge['arrival_s'] / 60:.1f} min"
         print(f"  gauge {name:10s}: max {gauge['max_elevation_m']:.2f} m, arrival (> {ARRIVAL_THRESHOLD} m) {arrival}")
-    print(f"  interface across the bay: max elevation {metrics['interface_max_elevation_m']:.2f} m, "
-          f"max speed {metrics['interface_max_speed_m_s']:.2f} m/s")
+    print(
+        f"  interface across the bay: max elevation {metrics['interface_max_elevation_m']:.2f} m, "
+        f"max speed {metrics['interface_max_speed_m_s']:.2f} m/s"
+    )
     print(f"  outputs in {args.out}/: okada_bay.h5, max_elevation.png, gauges.png")
     return metrics
 

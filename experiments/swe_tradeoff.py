@@ -21,7 +21,7 @@ import numpy as np
 from swe import Boundaries, Grid, SWEConfig, SWEParams, check_inputs, initial_state, run, simulate, stable_time_step
 
 matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402  (after choosing the Agg backend)
+import matplotlib.pyplot as plt
 
 GRAVITY = 9.81
 DEPTH = 1.0
@@ -54,7 +54,9 @@ def solitary_case(height: float, cotangent: float, dx: float, courant: float, mi
     velocity = -math.sqrt(GRAVITY / DEPTH) * height / np.cosh(decay * (faces - centre)) ** 2
     params = SWEParams(depth=jnp.asarray(depth[None, :], jnp.float32), manning=jnp.asarray(0.0))
     fields = (jnp.asarray(elevation[None, :], jnp.float32), jnp.asarray(velocity[None, :], jnp.float32))
-    probe = SWEConfig(grid=grid, time_step=1e-6, friction=False, minimum_depth=minimum_depth, boundaries=Boundaries(east="open"))
+    probe = SWEConfig(
+        grid=grid, time_step=1e-6, friction=False, minimum_depth=minimum_depth, boundaries=Boundaries(east="open")
+    )
     bound = stable_time_step(probe, params, initial_state(probe, params, *fields))
     config = dataclasses.replace(probe, time_step=courant * bound)
     state = initial_state(config, params, *fields)
@@ -100,13 +102,17 @@ def measure(height, cotangent, dx, courant, minimum_depth=1e-4) -> dict:
 
 
 def _row(entry: dict) -> str:
-    return (f"| {entry['height_over_depth']:.4g} | {entry['cotangent']:.4g} | {entry['dx_over_depth']:.4g} | {entry['courant']:.2f} | "
-            f"{entry['minimum_depth']:.0e} | {entry['cells']} | {entry['steps']} | {entry['wall_s']:.2f} | {entry['run_up']:.4f} | "
-            f"{entry['synolakis']:.4f} | {100 * entry['relative_error']:+.1f} % | {entry['max_courant_seen']:.2f} |")
+    return (
+        f"| {entry['height_over_depth']:.4g} | {entry['cotangent']:.4g} | {entry['dx_over_depth']:.4g} | {entry['courant']:.2f} | "
+        f"{entry['minimum_depth']:.0e} | {entry['cells']} | {entry['steps']} | {entry['wall_s']:.2f} | {entry['run_up']:.4f} | "
+        f"{entry['synolakis']:.4f} | {100 * entry['relative_error']:+.1f} % | {entry['max_courant_seen']:.2f} |"
+    )
 
 
-HEADER = ("| H/d | cot β | Δx/d | Courant | min depth (m) | cells | steps | wall (s) | R (m) | Synolakis R (m) | error | max Courant seen |\n"
-          "| ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: |")
+HEADER = (
+    "| H/d | cot β | Δx/d | Courant | min depth (m) | cells | steps | wall (s) | R (m) | Synolakis R (m) | error | max Courant seen |\n"
+    "| ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: |"
+)
 
 
 def main(argv=None) -> dict:
@@ -130,9 +136,18 @@ def main(argv=None) -> dict:
     print(HEADER)
     extremes = []
     for label, kwargs in (
-        ("gentle beach 1:100, H/d = 0.004 (non-breaking), dx = d/10", dict(height=0.004, cotangent=100.0, dx=0.1, courant=0.9)),
-        ("gentle beach 1:100, H/d = 0.004 (non-breaking), dx = d/40", dict(height=0.004, cotangent=100.0, dx=0.025, courant=0.9)),
-        ("gentle beach 1:100, H/d = 0.019 (beyond the breaking limit)", dict(height=0.019, cotangent=100.0, dx=0.1, courant=0.9)),
+        (
+            "gentle beach 1:100, H/d = 0.004 (non-breaking), dx = d/10",
+            dict(height=0.004, cotangent=100.0, dx=0.1, courant=0.9),
+        ),
+        (
+            "gentle beach 1:100, H/d = 0.004 (non-breaking), dx = d/40",
+            dict(height=0.004, cotangent=100.0, dx=0.025, courant=0.9),
+        ),
+        (
+            "gentle beach 1:100, H/d = 0.019 (beyond the breaking limit)",
+            dict(height=0.019, cotangent=100.0, dx=0.1, courant=0.9),
+        ),
         ("steep beach 1:2.75, dx = d/40", dict(height=0.019, cotangent=2.75, dx=0.025, courant=0.9)),
         ("steep beach 1:2.75, dx = d/160", dict(height=0.019, cotangent=2.75, dx=0.00625, courant=0.9)),
         ("dry threshold 1e-2 m", dict(height=0.019, cotangent=19.85, dx=0.025, courant=0.9, minimum_depth=1e-2)),
@@ -154,8 +169,15 @@ def main(argv=None) -> dict:
     figure, (left, right) = plt.subplots(1, 2, figsize=(10, 4))
     for courant in args.courants:
         rows = [e for e in sweep if e["courant"] == courant]
-        left.loglog([e["dx_over_depth"] for e in rows], [abs(e["relative_error"]) for e in rows], "o-", label=f"Courant {courant}")
-        right.loglog([e["wall_s"] for e in rows], [abs(e["relative_error"]) for e in rows], "o-", label=f"Courant {courant}")
+        left.loglog(
+            [e["dx_over_depth"] for e in rows],
+            [abs(e["relative_error"]) for e in rows],
+            "o-",
+            label=f"Courant {courant}",
+        )
+        right.loglog(
+            [e["wall_s"] for e in rows], [abs(e["relative_error"]) for e in rows], "o-", label=f"Courant {courant}"
+        )
     left.set_xlabel("Δx / d")
     left.set_ylabel("|R / R_Synolakis − 1|")
     right.set_xlabel("wall time (s)")

@@ -2,7 +2,6 @@
 
 import dataclasses
 import json
-import math
 from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
@@ -82,6 +81,7 @@ class GaugeRecord(eqx.Module):
 
 def _stencil(grid: Grid, positions: np.ndarray):
     """Bilinear interpolation stencil: indices ``(j0, j1, i0, i1)`` and weights ``(wy, wx)``."""
+
     def axis(coordinate, origin, spacing, count):
         fractional = np.clip((coordinate - origin) / spacing - 0.5, 0.0, count - 1.0)
         low = np.minimum(np.floor(fractional).astype(int), max(count - 2, 0))
@@ -135,7 +135,9 @@ class GaugeFile:
     Use as a context manager: ``append(times, records)`` after each chunk, ``finish(state, params)`` at the end.
     """
 
-    def __init__(self, path: str | Path, config: SWEConfig, gauges: Gauges, params: SWEParams, extra: Mapping | None = None):
+    def __init__(
+        self, path: str | Path, config: SWEConfig, gauges: Gauges, params: SWEParams, extra: Mapping | None = None
+    ):
         import h5py
 
         path = Path(path)
@@ -157,11 +159,15 @@ class GaugeFile:
         datasets = {
             "time": dict(shape=(0,), maxshape=(None,), units="s"),
             "points/position": dict(data=points, units="m"),
-            "points/still_water_depth": dict(data=np.asarray(interpolate(config.grid, params.depth, points)), units="m"),
+            "points/still_water_depth": dict(
+                data=np.asarray(interpolate(config.grid, params.depth, points)), units="m"
+            ),
             "points/elevation": dict(shape=(0, count), maxshape=(None, count), units="m"),
             "interface/position": dict(data=line, units="m"),
             "interface/distance": dict(data=distance, units="m"),
-            "interface/still_water_depth": dict(data=np.asarray(interpolate(config.grid, params.depth, line)), units="m"),
+            "interface/still_water_depth": dict(
+                data=np.asarray(interpolate(config.grid, params.depth, line)), units="m"
+            ),
             "interface/elevation": dict(shape=(0, len(line)), maxshape=(None, len(line)), units="m"),
             "interface/velocity_x": dict(shape=(0, len(line)), maxshape=(None, len(line)), units="m/s"),
             "interface/velocity_y": dict(shape=(0, len(line)), maxshape=(None, len(line)), units="m/s"),
@@ -192,7 +198,12 @@ class GaugeFile:
         """Write the final and maximum elevation maps and the depth, then close the file."""
         fields = self._file.create_group("fields")
         grid = self._config.grid
-        fields.attrs["x0"], fields.attrs["y0"], fields.attrs["dx"], fields.attrs["dy"] = grid.x0, grid.y0, grid.dx, grid.dy
+        fields.attrs["x0"], fields.attrs["y0"], fields.attrs["dx"], fields.attrs["dy"] = (
+            grid.x0,
+            grid.y0,
+            grid.dx,
+            grid.dy,
+        )
         for name, values in (
             ("still_water_depth", params.depth),
             ("final_elevation", state.elevation),

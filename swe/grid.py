@@ -22,9 +22,7 @@ def config_from_mapping(cls: type, mapping: Mapping[str, Any]):
     allowed = {field.name for field in dataclasses.fields(cls)}
     for key in mapping:
         if key not in allowed:
-            raise ValueError(
-                f"unknown key {key!r} for {cls.__name__}; allowed keys: {', '.join(sorted(allowed))}"
-            )
+            raise ValueError(f"unknown key {key!r} for {cls.__name__}; allowed keys: {', '.join(sorted(allowed))}")
     return cls(**mapping)
 
 

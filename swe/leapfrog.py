@@ -119,7 +119,9 @@ def stable_time_step(config: SWEConfig, params: SWEParams, state: SWEState | Non
         elevation = np.asarray(state.elevation, dtype=np.float64)
         total = depth + elevation
         deepest = float(total.max())
-        speed = max(float(np.abs(np.asarray(state.velocity_x)).max()), float(np.abs(np.asarray(state.velocity_y)).max()))
+        speed = max(
+            float(np.abs(np.asarray(state.velocity_x)).max()), float(np.abs(np.asarray(state.velocity_y)).max())
+        )
     inverse_spacing = 1.0 / grid.dx if grid.is_transect else math.hypot(1.0 / grid.dx, 1.0 / grid.dy)
     celerity = math.sqrt(config.gravity * max(deepest, config.minimum_depth)) + speed
     return config.courant_limit / (celerity * inverse_spacing)
@@ -236,7 +238,9 @@ def _interior_face_depth(config, eta, depth, inner_velocity, along: _Axis):
     low, high = along.low(depth), along.high(depth)
     if config.nonlinear:
         eta_low, eta_high = along.low(eta), along.high(eta)
-        level = jnp.where(inner_velocity > 0, eta_low, jnp.where(inner_velocity < 0, eta_high, jnp.maximum(eta_low, eta_high)))
+        level = jnp.where(
+            inner_velocity > 0, eta_low, jnp.where(inner_velocity < 0, eta_high, jnp.maximum(eta_low, eta_high))
+        )
         return jnp.maximum(level + jnp.minimum(low, high), 0.0)
     dmin = config.minimum_depth
     return jnp.where((low > dmin) & (high > dmin), 0.5 * (low + high), 0.0)
@@ -267,12 +271,16 @@ def _advection(velocity, flux, across_flux, mean_depth, spacing, across_spacing,
         across_discharge = 0.5 * (along.low(across_flux) + along.high(across_flux))
         padded = across.pad_edge(inner)
         carried = across_discharge * jnp.where(across_discharge >= 0, across.low(padded), across.high(padded))
-        cross = (across.high(carried) - across.low(carried)) - inner * (across.high(across_discharge) - across.low(across_discharge))
+        cross = (across.high(carried) - across.low(carried)) - inner * (
+            across.high(across_discharge) - across.low(across_discharge)
+        )
         result = result + cross / (across_spacing * mean_depth)
     return result
 
 
-def _momentum(config, eta, depth, manning, velocity, flux, across_velocity, across_flux, spacing, across_spacing, along, across):
+def _momentum(
+    config, eta, depth, manning, velocity, flux, across_velocity, across_flux, spacing, across_spacing, along, across
+):
     """New velocities (m/s) at the interior faces along ``along``; ``velocity``/``flux`` are the old values
     on these faces, ``across_*`` those on the faces of the other axis (``across`` None for a transect)."""
     g, dt, dmin = config.gravity, config.time_step, config.minimum_depth
@@ -287,7 +295,9 @@ def _momentum(config, eta, depth, manning, velocity, flux, across_velocity, acro
     mean_depth = jnp.where(active, mean_depth, 1.0)
     tendency = g * (along.high(eta) - along.low(eta)) / spacing
     if config.nonlinear:
-        tendency = tendency + _advection(velocity, flux, across_flux, mean_depth, spacing, across_spacing, along, across)
+        tendency = tendency + _advection(
+            velocity, flux, across_flux, mean_depth, spacing, across_spacing, along, across
+        )
     new = old - dt * tendency
     if config.friction:
         speed_squared = old * old
@@ -306,7 +316,10 @@ def _with_edges(config, interior, eta, depth, low_kind, high_kind, along: _Axis)
     total = depth + eta if config.nonlinear else depth
     first_total, last_total = along.first(total), along.last(total)
     speeds = []
-    for kind, sign, end_total, end_eta in ((low_kind, -1.0, first_total, along.first(eta)), (high_kind, 1.0, last_total, along.last(eta))):
+    for kind, sign, end_total, end_eta in (
+        (low_kind, -1.0, first_total, along.first(eta)),
+        (high_kind, 1.0, last_total, along.last(eta)),
+    ):
         speeds.append(edge_velocity(kind, sign, end_eta, end_total, config.gravity, config.minimum_depth))
     return along.join(speeds[0], interior, speeds[1])
 
@@ -350,15 +363,35 @@ def make_step(config: SWEConfig) -> Callable[[SWEState, SWEParams], SWEState]:
         manning = params.manning
         manning_x = manning if jnp.ndim(manning) == 0 else 0.5 * (manning[:, :-1] + manning[:, 1:])
         interior_x = _momentum(
-            config, eta, depth, manning_x, state.velocity_x, state.flux_x, state.velocity_y, state.flux_y,
-            grid.dx, grid.dy, X_AXIS, Y_AXIS if two_dimensional else None,
+            config,
+            eta,
+            depth,
+            manning_x,
+            state.velocity_x,
+            state.flux_x,
+            state.velocity_y,
+            state.flux_y,
+            grid.dx,
+            grid.dy,
+            X_AXIS,
+            Y_AXIS if two_dimensional else None,
         )
         velocity_x = _with_edges(config, interior_x, eta, depth, boundaries.west, boundaries.east, X_AXIS)
         if two_dimensional:
             manning_y = manning if jnp.ndim(manning) == 0 else 0.5 * (manning[:-1, :] + manning[1:, :])
             interior_y = _momentum(
-                config, eta, depth, manning_y, state.velocity_y, state.flux_y, state.velocity_x, state.flux_x,
-                grid.dy, grid.dx, Y_AXIS, X_AXIS,
+                config,
+                eta,
+                depth,
+                manning_y,
+                state.velocity_y,
+                state.flux_y,
+                state.velocity_x,
+                state.flux_x,
+                grid.dy,
+                grid.dx,
+                Y_AXIS,
+                X_AXIS,
             )
             velocity_y = _with_edges(config, interior_y, eta, depth, boundaries.south, boundaries.north, Y_AXIS)
         else:

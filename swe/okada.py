@@ -84,10 +84,15 @@ def _corner(xi, eta, q, sin_dip, cos_dip, vertical, mu_ratio):
     cos_safe = _safe(~vertical, cos_dip)
     xi_nonzero = xi != 0
     i5_denominator = _safe(xi_nonzero, xi * (radius + radius_xq) * cos_safe)
-    i5_sloping = mu_ratio * 2.0 / cos_safe * jnp.where(
-        xi_nonzero,
-        jnp.arctan((eta * (radius_xq + q * cos_dip) + radius_xq * (radius + radius_xq) * sin_dip) / i5_denominator),
-        0.0,
+    i5_sloping = (
+        mu_ratio
+        * 2.0
+        / cos_safe
+        * jnp.where(
+            xi_nonzero,
+            jnp.arctan((eta * (radius_xq + q * cos_dip) + radius_xq * (radius + radius_xq) * sin_dip) / i5_denominator),
+            0.0,
+        )
     )
     i4_sloping = mu_ratio / cos_safe * (log_r_d - sin_dip * log_r_eta)
     i3_sloping = mu_ratio * (y_tilde * inv_r_d / cos_safe - log_r_eta) + sin_dip / cos_safe * i4_sloping
@@ -192,11 +197,17 @@ def _is_concrete(tree) -> bool:
 
 def validate_faults(faults: Fault, grid: Grid) -> None:
     """Refuse faults with non-finite or out-of-range fields, or whose centroid lies outside ``grid`` (ValueError)."""
-    fields = {name: np.atleast_1d(np.asarray(getattr(faults, name), dtype=np.float64)) for name in Fault.__annotations__}
+    fields = {
+        name: np.atleast_1d(np.asarray(getattr(faults, name), dtype=np.float64)) for name in Fault.__annotations__
+    }
     for name, values in fields.items():
         if not np.all(np.isfinite(values)):
             raise ValueError(f"Fault.{name} must be finite, got {values.tolist()}")
-    ranges = {"dip": (0.0, 90.0, "0 < dip <= 90 degrees"), "length": (0.0, np.inf, "> 0 m"), "width": (0.0, np.inf, "> 0 m")}
+    ranges = {
+        "dip": (0.0, 90.0, "0 < dip <= 90 degrees"),
+        "length": (0.0, np.inf, "> 0 m"),
+        "width": (0.0, np.inf, "> 0 m"),
+    }
     for name, (low, high, text) in ranges.items():
         values = fields[name]
         if np.any(values <= low) or np.any(values > high):

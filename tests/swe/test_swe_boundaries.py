@@ -20,12 +20,16 @@ def _pulse_run(boundaries, nonlinear):
     x = grid.x_centres()
     faces = np.arange(grid.nx + 1) * dx
     centre, width = 6000.0, 600.0
-    eta = AMPLITUDE * np.exp(-((x - centre) / width) ** 2)
-    velocity = np.sqrt(GRAVITY / DEPTH) * AMPLITUDE * np.exp(-((faces - centre) / width) ** 2)
+    eta = AMPLITUDE * np.exp(-(((x - centre) / width) ** 2))
+    velocity = np.sqrt(GRAVITY / DEPTH) * AMPLITUDE * np.exp(-(((faces - centre) / width) ** 2))
     celerity = np.sqrt(GRAVITY * DEPTH)
-    config = SWEConfig(grid=grid, time_step=0.5 * dx / celerity, friction=False, nonlinear=nonlinear, boundaries=boundaries)
+    config = SWEConfig(
+        grid=grid, time_step=0.5 * dx / celerity, friction=False, nonlinear=nonlinear, boundaries=boundaries
+    )
     params = SWEParams(depth=jnp.full(grid.shape, DEPTH, jnp.float32), manning=jnp.asarray(0.0))
-    state = initial_state(config, params, jnp.asarray(eta[None, :], jnp.float32), jnp.asarray(velocity[None, :], jnp.float32))
+    state = initial_state(
+        config, params, jnp.asarray(eta[None, :], jnp.float32), jnp.asarray(velocity[None, :], jnp.float32)
+    )
     travel = (grid.nx * dx - centre + 3 * width) / celerity
     final, _ = simulate(config, params, state, int(1.2 * travel / config.time_step))
     return float(np.abs(np.asarray(final.elevation)[0, x > 4000.0]).max())

@@ -6,11 +6,24 @@ import numpy as np
 import pytest
 
 from swe import (
-    Boundaries, Fault, Gauges, Grid, SWEConfig, SWEParams, check_inputs, initial_elevation, initial_state, simulate,
+    Boundaries,
+    Fault,
+    Gauges,
+    Grid,
+    SWEConfig,
+    SWEParams,
+    check_inputs,
+    initial_elevation,
+    initial_state,
+    simulate,
 )
 
 GRID = Grid(nx=24, ny=16, dx=2000.0, x0=-24e3, y0=-16e3)
-CONFIG = SWEConfig(grid=GRID, time_step=8.0, boundaries=Boundaries(west="open", east="sponge", south="wall", north="wall", sponge_cells=4))
+CONFIG = SWEConfig(
+    grid=GRID,
+    time_step=8.0,
+    boundaries=Boundaries(west="open", east="sponge", south="wall", north="wall", sponge_cells=4),
+)
 GAUGES = Gauges(points=((-14e3, 2e3),), cadence=2)
 STEPS = 60
 
@@ -43,7 +56,9 @@ def gradients():
         value, (d_slip, d_manning) = jax.value_and_grad(forward, argnums=(0, 1))(slip, manning)
         step_slip, step_manning = 1e-4 * 3.0, 1e-4 * 0.03
         fd_slip = (forward(slip + step_slip, manning) - forward(slip - step_slip, manning)) / (2 * step_slip)
-        fd_manning = (forward(slip, manning + step_manning) - forward(slip, manning - step_manning)) / (2 * step_manning)
+        fd_manning = (forward(slip, manning + step_manning) - forward(slip, manning - step_manning)) / (
+            2 * step_manning
+        )
         return float(value), float(d_slip), float(d_manning), float(fd_slip), float(fd_manning)
 
 

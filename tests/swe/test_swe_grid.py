@@ -22,7 +22,6 @@ def test_synthetic_coast_has_shelf_slope_and_v_shaped_ria():
     coast = SyntheticCoast()
     grid = Grid(nx=300, ny=151, dx=200.0, y0=-15_100.0)
     depth = synthetic_coast(grid, coast)
-    x, y = grid.mesh()
     column = lambda position: int((position - grid.x0) / grid.dx)
     axis_row = grid.ny // 2
     assert depth[axis_row, -1] == pytest.approx(coast.ocean_depth, rel=1e-6)

@@ -9,14 +9,29 @@ import numpy as np
 import pytest
 
 from swe import (
-    Boundaries, GaugeFile, Gauges, Grid, SWEConfig, SWEParams, initial_state, interpolate, run, simulate,
+    Boundaries,
+    GaugeFile,
+    Gauges,
+    Grid,
+    SWEConfig,
+    SWEParams,
+    initial_state,
+    interpolate,
+    run,
+    simulate,
 )
 
 GRAVITY = 9.81
 DEPTH = 20.0
 GRID = Grid(nx=60, ny=12, dx=100.0)
 CONFIG = SWEConfig(grid=GRID, time_step=1.0, boundaries=Boundaries(east="open", west="open"))
-GAUGES = Gauges(points=((1550.0, 600.0), (4050.0, 600.0)), line_start=(3000.0, 100.0), line_end=(3000.0, 1100.0), line_points=5, cadence=3)
+GAUGES = Gauges(
+    points=((1550.0, 600.0), (4050.0, 600.0)),
+    line_start=(3000.0, 100.0),
+    line_end=(3000.0, 1100.0),
+    line_points=5,
+    cadence=3,
+)
 STEPS = 90
 
 
@@ -25,10 +40,12 @@ def recorded(tmp_path_factory):
     """A plane wave moving east, run in chunks of 30 steps with gauges written to HDF5."""
     x, _ = GRID.mesh()
     faces = np.arange(GRID.nx + 1) * GRID.dx
-    eta = 0.2 * np.exp(-((x - 2000.0) / 300.0) ** 2)
-    velocity = np.sqrt(GRAVITY / DEPTH) * 0.2 * np.exp(-((faces - 2000.0) / 300.0) ** 2)
+    eta = 0.2 * np.exp(-(((x - 2000.0) / 300.0) ** 2))
+    velocity = np.sqrt(GRAVITY / DEPTH) * 0.2 * np.exp(-(((faces - 2000.0) / 300.0) ** 2))
     params = SWEParams(depth=jnp.full(GRID.shape, DEPTH, jnp.float32), manning=jnp.asarray(0.02))
-    state = initial_state(CONFIG, params, jnp.asarray(eta, jnp.float32), jnp.asarray(np.tile(velocity, (GRID.ny, 1)), jnp.float32))
+    state = initial_state(
+        CONFIG, params, jnp.asarray(eta, jnp.float32), jnp.asarray(np.tile(velocity, (GRID.ny, 1)), jnp.float32)
+    )
     path = tmp_path_factory.mktemp("swe") / "run.h5"
     with GaugeFile(path, CONFIG, GAUGES, params, extra={"scene": "plane wave"}) as output:
         result = run(CONFIG, params, state, steps=STEPS, gauges=GAUGES, chunk_steps=30, output=output, progress=False)
@@ -43,13 +60,15 @@ def test_chunked_run_equals_single_rollout(recorded):
     assert result.failure is None
     np.testing.assert_allclose(result.state.elevation, final.elevation, rtol=1e-6, atol=1e-7)
     np.testing.assert_allclose(result.records.line_velocity_x, records.line_velocity_x, rtol=1e-6, atol=1e-7)
-    np.testing.assert_allclose(result.times, CONFIG.time_step * GAUGES.cadence * np.arange(1, STEPS // GAUGES.cadence + 1))
+    np.testing.assert_allclose(
+        result.times, CONFIG.time_step * GAUGES.cadence * np.arange(1, STEPS // GAUGES.cadence + 1)
+    )
 
 
 def test_gauge_file_schema_and_physics(recorded):
     """The HDF5 file holds the documented datasets with units and the config as JSON; the interface records
     a long wave crossing the line with u = eta sqrt(g / h), and the point gauges see it pass in turn."""
-    path, result, params, _ = recorded
+    path, result, _, _ = recorded
     with h5py.File(path, "r") as handle:
         assert handle.attrs["schema"] == "swe-gauges/1"
         config = json.loads(handle.attrs["config"])
@@ -78,7 +97,9 @@ def test_interpolate_is_bilinear():
     x, y = GRID.mesh()
     field = jnp.asarray(3.0 + 0.01 * x - 0.02 * y)
     positions = np.array([[123.0, 456.0], [2050.0, 1010.0], [5900.0, 300.0]])
-    np.testing.assert_allclose(interpolate(GRID, field, positions), 3.0 + 0.01 * positions[:, 0] - 0.02 * positions[:, 1], rtol=1e-5)
+    np.testing.assert_allclose(
+        interpolate(GRID, field, positions), 3.0 + 0.01 * positions[:, 0] - 0.02 * positions[:, 1], rtol=1e-5
+    )
 
 
 def test_run_reports_overflow_with_step_and_cell_and_keeps_last_good_state():

@@ -38,9 +38,15 @@ def test_okada_case2_matches_table(row, x64):
     values = jax.jit(displacement)(2.0, 3.0)
     d_dx, d_dy = jax.jit(jax.jacfwd(displacement, argnums=(0, 1)))(2.0, 3.0)
     computed = {
-        "ux": values[0], "uy": values[1], "uz": values[2],
-        "dux_dx": d_dx[0], "duy_dx": d_dx[1], "duz_dx": d_dx[2],
-        "dux_dy": d_dy[0], "duy_dy": d_dy[1], "duz_dy": d_dy[2],
+        "ux": values[0],
+        "uy": values[1],
+        "uz": values[2],
+        "dux_dx": d_dx[0],
+        "duy_dx": d_dx[1],
+        "duz_dx": d_dx[2],
+        "dux_dy": d_dy[0],
+        "duy_dy": d_dy[1],
+        "duz_dy": d_dy[2],
     }
     for name, value in computed.items():
         expected = float(row[name])
@@ -58,7 +64,9 @@ def test_okada_along_strike_symmetry(x64):
     y = jnp.linspace(-15e3, 15e3, 7)[:, None]
     base = dict(depth=12e3, dip=35.0, length=40e3, width=20e3, opening=0.0)
     centre = 20e3
-    uplift = jax.jit(lambda x, strike_slip, dip_slip: okada_local(x, y, strike_slip=strike_slip, dip_slip=dip_slip, **base)[2])
+    uplift = jax.jit(
+        lambda x, strike_slip, dip_slip: okada_local(x, y, strike_slip=strike_slip, dip_slip=dip_slip, **base)[2]
+    )
     dip_plus, dip_minus = uplift(centre + a, 0.0, 1.0), uplift(centre - a, 0.0, 1.0)
     strike_plus, strike_minus = uplift(centre + a, 1.0, 0.0), uplift(centre - a, 1.0, 0.0)
     np.testing.assert_allclose(dip_plus, dip_minus, rtol=1e-9, atol=1e-14)
@@ -95,7 +103,9 @@ def test_okada_gradients_finite_at_trace_and_vertical_dip(x64):
     def uplift(x, y, depth, dip):
         return okada_local(x, y, depth=depth, **{**fault, "dip": dip})[2]
 
-    grads = jax.jit(jax.vmap(jax.grad(uplift, argnums=(0, 1, 2, 3)), in_axes=(0, None, None, None)))(xs, trace_y, depth, dip)
+    grads = jax.jit(jax.vmap(jax.grad(uplift, argnums=(0, 1, 2, 3)), in_axes=(0, None, None, None)))(
+        xs, trace_y, depth, dip
+    )
     values = jax.jit(jax.vmap(uplift, in_axes=(0, None, None, None)))(xs, trace_y, depth, dip)
     assert np.all(np.isfinite(values))
     for grad in grads:
@@ -115,8 +125,14 @@ def test_okada_batched_faults_equal_sum_of_single_faults(x64):
     """Many faults: ``initial_elevation`` of a batch (vmap) equals the sum over a Python loop of single faults."""
     grid = Grid(nx=30, ny=20, dx=2e3, x0=-30e3, y0=-20e3)
     parameters = dict(
-        x=[-5e3, 4e3, 10e3], y=[0.0, 3e3, -6e3], depth=[8e3, 10e3, 12e3], strike=[10.0, 20.0, 200.0],
-        dip=[15.0, 30.0, 90.0], rake=[90.0, 60.0, 0.0], slip=[3.0, 1.5, 2.0], length=[15e3, 12e3, 10e3],
+        x=[-5e3, 4e3, 10e3],
+        y=[0.0, 3e3, -6e3],
+        depth=[8e3, 10e3, 12e3],
+        strike=[10.0, 20.0, 200.0],
+        dip=[15.0, 30.0, 90.0],
+        rake=[90.0, 60.0, 0.0],
+        slip=[3.0, 1.5, 2.0],
+        length=[15e3, 12e3, 10e3],
         width=[8e3, 6e3, 9e3],
     )
     batch = Fault(**{k: jnp.asarray(v) for k, v in parameters.items()})

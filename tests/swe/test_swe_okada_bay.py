@@ -12,7 +12,19 @@ def test_okada_bay_scene_writes_outputs_and_floods_the_bay(tmp_path):
     """A 500 m-cell, 25-minute run: HDF5 with the interface series, both PNGs and the JSON metrics exist; the
     tsunami reaches the inner bay after the bay mouth, and the water volume changes only through the open edges."""
     metrics_path = tmp_path / "metrics.json"
-    okada_bay.main(["--out", str(tmp_path), "--json", str(metrics_path), "--cell-size", "500", "--duration", "1500", "--no-progress"])
+    okada_bay.main(
+        [
+            "--out",
+            str(tmp_path),
+            "--json",
+            str(metrics_path),
+            "--cell-size",
+            "500",
+            "--duration",
+            "1500",
+            "--no-progress",
+        ]
+    )
     metrics = json.loads(metrics_path.read_text())
     for name in ("okada_bay.h5", "max_elevation.png", "gauges.png"):
         assert (tmp_path / name).stat().st_size > 0

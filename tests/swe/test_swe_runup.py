@@ -30,7 +30,9 @@ def run_up(height, dx):
         boundaries=Boundaries(east="open"),
     )
     params = SWEParams(depth=jnp.asarray(depth[None, :], jnp.float32), manning=jnp.asarray(0.0))
-    state = initial_state(config, params, jnp.asarray(elevation[None, :], jnp.float32), jnp.asarray(velocity[None, :], jnp.float32))
+    state = initial_state(
+        config, params, jnp.asarray(elevation[None, :], jnp.float32), jnp.asarray(velocity[None, :], jnp.float32)
+    )
     final, _ = simulate(config, params, state, int(30.0 / config.time_step))
     highest = np.asarray(final.maximum_elevation[0])
     flooded = highest > -depth + config.minimum_depth

@@ -26,7 +26,9 @@ def oscillation():
     grid = Grid(nx=240, dx=dx, x0=-1200.0)
     x = grid.x_centres()
     depth = CENTRE_DEPTH * (1.0 - x**2 / HALF_WIDTH**2)
-    config = SWEConfig(grid=grid, time_step=0.5 * dx / np.sqrt(GRAVITY * CENTRE_DEPTH * 1.1), friction=False, minimum_depth=1e-4)
+    config = SWEConfig(
+        grid=grid, time_step=0.5 * dx / np.sqrt(GRAVITY * CENTRE_DEPTH * 1.1), friction=False, minimum_depth=1e-4
+    )
     params = SWEParams(depth=jnp.asarray(depth[None, :], jnp.float32), manning=jnp.asarray(0.0))
     state = initial_state(config, params, jnp.asarray(thacker_elevation(x, 0.0)[None, :], jnp.float32))
     steps = int(3 * PERIOD / config.time_step)

@@ -48,7 +48,10 @@ def test_closed_basin_conserves_mass(basin):
     volume changes by less than 1e-6 of itself over 3000 steps while the shoreline moves."""
     config, params = basin
     x, y = config.grid.mesh()
-    xc, yc = config.grid.x0 + 0.3 * config.grid.nx * config.grid.dx, config.grid.y0 + 0.5 * config.grid.ny * config.grid.dy
+    xc, yc = (
+        config.grid.x0 + 0.3 * config.grid.nx * config.grid.dx,
+        config.grid.y0 + 0.5 * config.grid.ny * config.grid.dy,
+    )
     hump = 0.8 * np.exp(-((x - xc) ** 2 + (y - yc) ** 2) / 40.0**2)
     state = initial_state(config, params, jnp.asarray(hump, jnp.float32))
     before = float(water_volume(config, state, params))
