@@ -9,7 +9,7 @@ Each factor is varied alone:
 * spacing: a/10, a/20, a/40, a/80 (``--quick`` drops a/80, which takes most of the run's time);
 * CFL number: 0.1, 0.2, 0.25 (the default ``cfl_limit``), 0.4 (refused by the default limit), 0.4 and
   1.0 with ``cfl_limit`` raised to 0.5 and 1.0, and 1.5 with ``cfl_limit = 1`` (refused);
-* PPE relative tolerance: 1e-2, 1e-4, 1e-6;
+* PPE relative tolerance: 1e-2, 1e-3 (the library default since a309c50), 1e-4, 1e-6;
 * relaxation coefficient alpha: 0, 0.01, 0.1, 1;
 * precision: float32, float64 (``jax.enable_x64``), and both again at PPE tolerance 1e-6.
 
@@ -71,7 +71,7 @@ def settings(quick: bool) -> list[tuple[str, str, dict]]:
         ("cfl", "1.0 (limit 1.0)", {"cfl": 1.0, "cfl_limit": 1.0}),
         ("cfl", "1.5 (limit 1.0)", {"cfl": 1.5, "cfl_limit": 1.0}),
     ]
-    out += [("rtol", f"{t:g}", {"rtol": t}) for t in (1e-2, 1e-4, 1e-6)]
+    out += [("rtol", f"{t:g}", {"rtol": t}) for t in (1e-2, 1e-3, 1e-4, 1e-6)]
     out += [("alpha", f"{a:g}", {"alpha": a}) for a in (0.0, 0.01, 0.1, 1.0)]
     out += [("precision", p, {"precision": p}) for p in ("float32", "float64")]
     out += [("precision", f"{p}, rtol 1e-6", {"precision": p, "rtol": 1e-6}) for p in ("float32", "float64")]
