@@ -35,7 +35,7 @@ from jaxtyping import Array, Bool, Float, Int
 from .boundary import held_at_zero
 from .kernels import SUPPORT_RADIUS, Kernel, lattice_sum
 from .neighbors import CellGrid, build_neighbor_list, suggested_capacities
-from .operators import divergence, laplacian, make_pairs, summation_density, symmetric_gradient
+from .operators import divergence, gather, laplacian, make_pairs, summation_density, symmetric_gradient
 from .particles import Particles
 from .solver import solve_spd
 
@@ -284,7 +284,7 @@ def make_step(config: ISPHConfig):
 
         def operator(p):
             free = jnp.where(held, 0.0, p)
-            applied = row_sum * p - jnp.sum(weight * free[pairs.indices], axis=1)
+            applied = row_sum * p - jnp.sum(weight * gather(pairs, free), axis=1)
             return jnp.where(held, p, applied)
 
         warm = jnp.where(held, 0.0, particles.pressure)

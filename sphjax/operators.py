@@ -8,6 +8,7 @@ same volume ``V`` (``m / rho0``), which keeps the Laplacian symmetric.
 from __future__ import annotations
 
 import equinox as eqx
+import jax
 import jax.numpy as jnp
 from jaxtyping import Array, Bool, Float, Int
 
@@ -50,8 +51,12 @@ def make_pairs(position: Float[Array, "n d"], neighbors: NeighborList, kernel: K
 
 
 def gather(pairs: Pairs, field: Array) -> Array:
-    """Values of ``field`` at each particle's neighbours, shape (n, k, ...)."""
-    return field[pairs.indices]
+    """Values of ``field`` at each particle's neighbours, shape (n, k, ...).
+
+    The gather is kept out of the fusion with the sum that follows: XLA's CPU backend runs the fused
+    form about twice as slowly.
+    """
+    return jax.lax.optimization_barrier(field[pairs.indices])
 
 
 def summation_density(pairs: Pairs, mass: float | Array, self_weight: float | Array) -> Float[Array, " n"]:

@@ -27,17 +27,17 @@ class SolveInfo(eqx.Module):
 
 def _pcg(matvec, b, x0, inverse_diagonal, rtol, max_iterations):
     b_norm = jnp.linalg.norm(b)
-    scale = jnp.where(b_norm > 0, b_norm, 1.0)
+    threshold = (rtol * jnp.where(b_norm > 0, b_norm, 1.0)) ** 2
     r = b - matvec(x0)
     z = inverse_diagonal * r
-    initial = (x0, r, z, jnp.vdot(r, z), jnp.int32(0))
+    initial = (x0, r, z, jnp.vdot(r, z), jnp.vdot(r, r), jnp.int32(0))
 
     def unfinished(carry):
-        _, r, _, _, k = carry
-        return (jnp.linalg.norm(r) > rtol * scale) & (k < max_iterations)
+        *_, rr, k = carry
+        return (rr > threshold) & (k < max_iterations)
 
     def iterate(carry):
-        x, r, p, rz, k = carry
+        x, r, p, rz, _, k = carry
         ap = matvec(p)
         pap = jnp.vdot(p, ap)
         step = jnp.where(pap > 0, rz / jnp.where(pap > 0, pap, 1.0), 0.0)
@@ -46,10 +46,10 @@ def _pcg(matvec, b, x0, inverse_diagonal, rtol, max_iterations):
         z = inverse_diagonal * r
         rz_new = jnp.vdot(r, z)
         beta = jnp.where(rz > 0, rz_new / jnp.where(rz > 0, rz, 1.0), 0.0)
-        return x, r, z + beta * p, rz_new, k + 1
+        return x, r, z + beta * p, rz_new, jnp.vdot(r, r), k + 1
 
-    x, _, _, _, k = jax.lax.while_loop(unfinished, iterate, initial)
-    residual = jnp.linalg.norm(b - matvec(x)) / scale
+    x, *_, k = jax.lax.while_loop(unfinished, iterate, initial)
+    residual = jnp.linalg.norm(b - matvec(x)) / jnp.where(b_norm > 0, b_norm, 1.0)
     return x, SolveInfo(iterations=k, residual=residual, converged=(k < max_iterations) | (residual <= rtol))
 
 
