@@ -128,24 +128,25 @@ def loop_time(fn, args, repeats: int, min_seconds: float = 0.2) -> float:
     return best
 
 
-def chained_time(body, init, repeats: int, min_seconds: float = 0.2) -> float:
-    """Best time (s) per application of ``body`` chained ``k`` times in one jitted ``fori_loop``.
+def chained_time(body, init, operands: tuple, repeats: int, min_seconds: float = 0.2) -> float:
+    """Best time (s) per application of ``body(y, *operands)`` chained ``k`` times in one jitted ``fori_loop``.
 
     Each application takes the previous one's output, as the conjugate-gradient iterations do, so
-    nothing can be hoisted out of the loop and no per-call dispatch is counted.
+    nothing can be hoisted out of the loop and no per-call dispatch is counted. ``operands`` are
+    passed as arguments (not closed over, which would embed them in the program as constants).
     """
 
     def chain(k):
-        return jax.jit(lambda x: jax.lax.fori_loop(0, k, lambda _, y: body(y), x))
+        return jax.jit(lambda x, ops: jax.lax.fori_loop(0, k, lambda _, y: body(y, *ops), x))
 
     one = chain(1)
-    jax.block_until_ready(one(init))
+    jax.block_until_ready(one(init, operands))
     t0 = time.perf_counter()
-    jax.block_until_ready(one(init))
+    jax.block_until_ready(one(init, operands))
     k = max(2, int(min_seconds / max(time.perf_counter() - t0, 1e-6)))
     run = chain(k)
-    jax.block_until_ready(run(init))
-    return best_time(lambda: jax.block_until_ready(run(init)), repeats) / k
+    jax.block_until_ready(run(init, operands))
+    return best_time(lambda: jax.block_until_ready(run(init, operands)), repeats) / k
 
 
 def bench_one(dim: int, target: int, steps: int, repeats: int) -> dict:
@@ -184,12 +185,14 @@ def bench_one(dim: int, target: int, steps: int, repeats: int) -> dict:
 
     indices, mask = neighbors.indices, neighbors.mask
 
-    def density_sum(x):
+    def density_sum(x, indices, mask):
         r = jnp.sqrt(jnp.sum((x[:, None, :] - x[indices]) ** 2, axis=-1))
         return self_weight + jnp.sum(jnp.where(mask, kernel.value(r, h), 0.0), axis=1)
 
     # positions nudged by 1e-30 * density so that every application depends on the last
-    density_s = chained_time(lambda x: x + 1e-30 * density_sum(x)[:, None], position, repeats)
+    density_s = chained_time(
+        lambda x, indices, mask: x + 1e-30 * density_sum(x, indices, mask)[:, None], position, (indices, mask), repeats
+    )
 
     pairs = sphjax.make_pairs(position, neighbors, kernel, h)
     held = sphjax.held_at_zero(pairs, start.particles, config.particle_volume, config.free_surface_threshold)
@@ -197,14 +200,19 @@ def bench_one(dim: int, target: int, steps: int, repeats: int) -> dict:
     row_sum = jnp.sum(weight, axis=1)
     scale = 1.0 / jnp.max(row_sum)
 
-    def matvec(p):
+    def matvec(p, weight, row_sum, indices, held):
         """The PPE operator of sphjax.isph.make_step."""
         free = jnp.where(held, 0.0, p)
         applied = row_sum * p - jnp.sum(weight * free[indices], axis=1)
         return jnp.where(held, p, applied)
 
     # scaled so that the chained products stay finite
-    matvec_s = chained_time(lambda p: scale * matvec(p), jnp.ones(n, dtype=position.dtype), repeats)
+    matvec_s = chained_time(
+        lambda p, *ops: scale * matvec(p, *ops),
+        jnp.ones(n, dtype=position.dtype),
+        (weight, row_sum, indices, held),
+        repeats,
+    )
 
     return {
         "dim": dim,
