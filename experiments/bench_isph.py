@@ -11,8 +11,9 @@ from that state (best of ``--repeats``, ``block_until_ready``). It reports
 * PPE (conjugate-gradient) iterations per step, and time per step per PPE iteration,
 * the neighbour-list build alone (jitted calls), a bare density sum ``sum_j W(|x_i - x_j|)`` over the
   same list, and one PPE matvec ``row_sum * p - sum_j w_ij p_j`` (the operator of ``sphjax.isph``) over
-  it; these two are chained in a jitted ``fori_loop`` (each application feeds the next, as in CG), so
-  neither per-call dispatch nor hoisting distorts them,
+  it (with the optimization barrier after the gather that ``sphjax.operators.gather`` uses; "fused ms"
+  is the same matvec without it); these are chained in a jitted ``fori_loop`` (each application feeds
+  the next, as in CG), so neither per-call dispatch nor hoisting distorts them,
 * the share of the step spent in matvecs (PPE iterations × matvec time / step time),
 * the ratio "PPE matvec interactions/s ÷ bare density-sum interactions/s" (the issue's target is ≥ 50 %),
 * per dimension, the cost growth exponent: the fitted log-log slope of time per step against N.
@@ -200,19 +201,21 @@ def bench_one(dim: int, target: int, steps: int, repeats: int) -> dict:
     row_sum = jnp.sum(weight, axis=1)
     scale = 1.0 / jnp.max(row_sum)
 
-    def matvec(p, weight, row_sum, indices, held):
-        """The PPE operator of sphjax.isph.make_step."""
+    def matvec(p, weight, row_sum, indices, held, barrier=True):
+        """The PPE operator of sphjax.isph.make_step; like sphjax.operators.gather, the gather is kept out of
+        the fusion with the sum by an optimization barrier (``barrier=False``: the plain fused form)."""
         free = jnp.where(held, 0.0, p)
-        applied = row_sum * p - jnp.sum(weight * free[indices], axis=1)
+        neighbour = free[indices]
+        if barrier:
+            neighbour = jax.lax.optimization_barrier(neighbour)
+        applied = row_sum * p - jnp.sum(weight * neighbour, axis=1)
         return jnp.where(held, p, applied)
 
     # scaled so that the chained products stay finite
-    matvec_s = chained_time(
-        lambda p, *ops: scale * matvec(p, *ops),
-        jnp.ones(n, dtype=position.dtype),
-        (weight, row_sum, indices, held),
-        repeats,
-    )
+    operands = (weight, row_sum, indices, held)
+    ones = jnp.ones(n, dtype=position.dtype)
+    matvec_s = chained_time(lambda p, *ops: scale * matvec(p, *ops), ones, operands, repeats)
+    fused_s = chained_time(lambda p, *ops: scale * matvec(p, *ops, barrier=False), ones, operands, repeats)
 
     return {
         "dim": dim,
@@ -238,6 +241,8 @@ def bench_one(dim: int, target: int, steps: int, repeats: int) -> dict:
         "matvec_s": matvec_s,
         "matvec_interactions_per_s": interactions / matvec_s,
         "matvec_over_density": density_s / matvec_s,
+        "matvec_fused_s": fused_s,
+        "matvec_fused_interactions_per_s": interactions / fused_s,
         "ppe_share_of_step": float(iterations.mean()) * matvec_s / per_step,
     }
 
@@ -270,7 +275,7 @@ def main(argv=None):
     header = (
         f"{'d':>1} {'a/dx':>5} {'N':>8} {'nbrs':>5} {'ms/step':>9} {'part-steps/s':>12} {'inter/s':>9} "
         f"{'PPE it':>6} {'ms/it':>7} {'build ms':>8} {'dens ms':>8} {'mv ms':>7} {'dens i/s':>9} {'mv i/s':>9} "
-        f"{'mv/dens':>7} {'PPE%':>5}"
+        f"{'mv/dens':>7} {'PPE%':>5} {'fused ms':>8}"
     )
     for dim in dims:
         sizes = args.sizes or DEFAULT_SIZES[dim]
@@ -287,7 +292,8 @@ def main(argv=None):
                 f"{1e3 * r['time_per_step_per_ppe_iteration_s']:>7.3f} {1e3 * r['neighbor_build_s']:>8.2f} "
                 f"{1e3 * r['density_sum_s']:>8.3f} {1e3 * r['matvec_s']:>7.3f} "
                 f"{r['density_interactions_per_s']:>9.3g} {r['matvec_interactions_per_s']:>9.3g} "
-                f"{100 * r['matvec_over_density']:>6.0f}% {100 * r['ppe_share_of_step']:>4.0f}%",
+                f"{100 * r['matvec_over_density']:>6.0f}% {100 * r['ppe_share_of_step']:>4.0f}% "
+                f"{1e3 * r['matvec_fused_s']:>8.3f}",
                 flush=True,
             )
         results.extend(rows)
