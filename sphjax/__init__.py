@@ -29,6 +29,7 @@ from .operators import (
     laplacian,
     make_pairs,
     position_divergence,
+    pressure_force,
     summation_density,
     symmetric_gradient,
 )
@@ -74,6 +75,7 @@ __all__ = [
     "read_metadata",
     "read_snapshots",
     "position_divergence",
+    "pressure_force",
     "rollout",
     "simulate",
     "solve_spd",

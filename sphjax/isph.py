@@ -10,7 +10,8 @@ Per step, with one neighbour list built at the current positions:
    pressure gradient V sum_j (p_i + p_j) grad W_ij, which conserves momentum and lets positive
    wall pressure push fluid off the walls.
 
-Wall particles (several layers) are unknowns of the same equation: their velocity enters the
+Non-fluid particles move with the velocity they carry (zero for fixed walls), so prescribed
+boundary motion needs nothing more than setting their velocity. Wall particles (several layers) are unknowns of the same equation: their velocity enters the
 divergence, wall–wall pairs the Laplacian, so the pressure continues into the wall with zero
 normal gradient at its outer edge; the fluid's jump in velocity at the wall is the source that
 builds the wall pressure which keeps the fluid out.
@@ -300,7 +301,7 @@ def make_step(config: ISPHConfig):
 
         pressure_gradient = symmetric_gradient(pairs, jnp.maximum(pressure, 0.0), volume)
         new_velocity = jnp.where(fluid[:, None], predicted - dt / rho0 * pressure_gradient, predicted)
-        new_position = jnp.where(fluid[:, None], position + dt * new_velocity, position)
+        new_position = position + dt * new_velocity
 
         active = particles.active
         finite = (

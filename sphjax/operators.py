@@ -114,3 +114,15 @@ def laplacian(pairs: Pairs, field: Array, volume: float | Array) -> Array:
 def position_divergence(pairs: Pairs, volume: float | Array) -> Float[Array, " n"]:
     """div r_i = -V sum_j r_ij . grad_i W_ij: about d in a full support, smaller near a free surface."""
     return -volume * jnp.sum(pairs.offset * pairs.gradient, axis=(1, 2))
+
+
+def pressure_force(pairs: Pairs, pressure: Float[Array, " n"], fluid: Bool[Array, " n"], volume) -> Float[Array, "n d"]:
+    """Force of the fluid's pressure on each particle, N (N per metre of depth in 2D).
+
+    Pair (i, j) contributes -V^2 (p_i + p_j) grad_i W_ij, the pair force of the step's symmetric
+    pressure gradient; only pairs with at least one fluid particle count, so on a wall or body
+    particle this is the force the water exerts on it, and the pairs' forces cancel in the sum.
+    """
+    with_fluid = (fluid[:, None] | gather(pairs, fluid)) & pairs.mask
+    total = jnp.where(with_fluid, gather(pairs, pressure) + pressure[:, None], 0.0)
+    return -(volume**2) * jnp.sum(total[..., None] * pairs.gradient, axis=1)

@@ -83,11 +83,12 @@ def make_particles(
     fluid_position,
     wall_position=None,
     *,
+    body_position=None,
     capacity: int | None = None,
     fluid_velocity=None,
     dtype=None,
 ) -> Particles:
-    """Pack fluid and wall positions (and optional fluid velocities) into Particles of ``capacity``.
+    """Pack fluid, wall and body positions (and optional fluid velocities) into Particles of ``capacity``.
 
     Slots beyond the given particles are inactive. ``capacity`` defaults to the particle count.
     """
@@ -98,18 +99,26 @@ def make_particles(
     )
     if wall_position.shape[1] != dim:
         raise ValueError(f"wall_position: must have {dim} columns like fluid_position, got {wall_position.shape[1]}")
-    count = fluid_position.shape[0] + wall_position.shape[0]
+    body_position = (
+        np.zeros((0, dim)) if body_position is None else np.atleast_2d(np.asarray(body_position, dtype=np.float64))
+    )
+    if body_position.shape[1] != dim:
+        raise ValueError(f"body_position: must have {dim} columns like fluid_position, got {body_position.shape[1]}")
+    walls_end = fluid_position.shape[0] + wall_position.shape[0]
+    count = walls_end + body_position.shape[0]
     capacity = count if capacity is None else capacity
     if capacity < count:
         raise ValueError(f"capacity: must be >= the number of particles ({count}), got {capacity}")
     position = np.zeros((capacity, dim))
     position[: fluid_position.shape[0]] = fluid_position
-    position[fluid_position.shape[0] : count] = wall_position
+    position[fluid_position.shape[0] : walls_end] = wall_position
+    position[walls_end:count] = body_position
     velocity = np.zeros((capacity, dim))
     if fluid_velocity is not None:
         velocity[: fluid_position.shape[0]] = np.broadcast_to(fluid_velocity, fluid_position.shape)
     kind = np.full(capacity, FLUID, dtype=np.int32)
-    kind[fluid_position.shape[0] : count] = WALL
+    kind[fluid_position.shape[0] : walls_end] = WALL
+    kind[walls_end:count] = BODY
     active = np.arange(capacity) < count
     dtype = dtype or jnp.zeros(()).dtype
     return Particles(
