@@ -16,6 +16,7 @@ from .isph import (
     default_params,
     initial_state,
     make_step,
+    make_step_with_pairs,
     rollout,
     time_step_bounds,
 )
@@ -70,6 +71,7 @@ __all__ = [
     "make_pairs",
     "make_particles",
     "make_step",
+    "make_step_with_pairs",
     "perturbed_lattice",
     "read_diagnostics",
     "read_metadata",

@@ -1,7 +1,7 @@
 """Which particles take part in the pressure solve: free-surface detection and wetted walls.
 
 Fluid particles whose position divergence falls below ``threshold * d`` (a full support gives
-about d) lie on the free surface and are held at p = 0. Wall particles carry pressure only where
+about d) lie on the free surface and are held at p = 0. Wall and body particles carry pressure only where
 they are wetted: linked to a fluid particle by a chain of up to three neighbour pairs; drier
 walls, and inactive slots, are held at p = 0 too. The held set enters the pressure equation as
 identity rows, which keeps the operator symmetric.
@@ -25,15 +25,16 @@ WETTING_HOPS = 3
 
 
 def wetted_walls(pairs: Pairs, particles: Particles) -> Bool[Array, " n"]:
-    """Wall particles linked to fluid by a chain of at most ``WETTING_HOPS`` neighbour pairs."""
+    """Wall and body particles linked to fluid by a chain of at most ``WETTING_HOPS`` neighbour pairs."""
+    boundary = particles.active & ~particles.is_fluid
     wet = particles.is_fluid
     for _ in range(WETTING_HOPS):
-        wet = wet | (particles.is_wall & jnp.any(gather(pairs, wet) & pairs.mask, axis=1))
-    return wet & particles.is_wall
+        wet = wet | (boundary & jnp.any(gather(pairs, wet) & pairs.mask, axis=1))
+    return wet & boundary
 
 
 def held_at_zero(pairs: Pairs, particles: Particles, volume, threshold: float) -> Bool[Array, " n"]:
     """Particles whose pressure is fixed at zero in the pressure Poisson equation."""
     wet = wetted_walls(pairs, particles)
     surface = free_surface(pairs, particles, volume, threshold)
-    return ~particles.active | surface | (particles.is_wall & ~wet)
+    return ~particles.active | surface | (~particles.is_fluid & ~wet)

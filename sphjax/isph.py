@@ -253,6 +253,18 @@ def check_inputs(state: ISPHState, params: ISPHParams, config: ISPHConfig) -> No
 
 def make_step(config: ISPHConfig):
     """Build ``step(state, params) -> (state, StepDiagnostics)`` for ``config``."""
+    step = make_step_with_pairs(config)
+
+    def without_pairs(state: ISPHState, params: ISPHParams) -> tuple[ISPHState, StepDiagnostics]:
+        new_state, diagnostics, _ = step(state, params)
+        return new_state, diagnostics
+
+    return without_pairs
+
+
+def make_step_with_pairs(config: ISPHConfig):
+    """Like :func:`make_step`, but the step also returns the :class:`~sphjax.operators.Pairs` it was
+    built on (at the positions the step started from), for sums such as the force on a body."""
     kernel = config.kernel_function
     h = config.smoothing_length
     volume = config.particle_volume
@@ -334,7 +346,7 @@ def make_step(config: ISPHConfig):
             (new_position, new_velocity, pressure.astype(dtype)),
         )
         new_state = ISPHState(particles=new_particles, time=state.time + dt, step=state.step + 1)
-        return new_state, diagnostics
+        return new_state, diagnostics, pairs
 
     return step
 

@@ -135,4 +135,3 @@ def perturbed_lattice(lo, hi, spacing: float, amplitude: float, seed: int = 0) -
     points = lattice_block(lo, hi, spacing)
     rng = np.random.default_rng(seed)
     return points + rng.uniform(-amplitude, amplitude, size=points.shape) * spacing
-

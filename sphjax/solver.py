@@ -1,7 +1,9 @@
 """Jacobi-preconditioned conjugate gradients, matrix-free and differentiable.
 
 The iteration runs in a ``lax.while_loop`` and stops when the recursively updated residual satisfies
-``||r||_2 <= rtol ||b||_2``; the true residual is evaluated once at the end and reported.
+``||r||_2 <= rtol ||b||_2``; the true residual is evaluated once at the end and reported, and the
+solve counts as converged when it is within twice ``rtol`` (in float32 the recursive residual can
+fall below ``rtol`` while the true one stalls above it).
 It is wrapped in ``lax.custom_linear_solve`` so that derivatives of the solution with respect to
 the right-hand side and to the arrays the operator closes over are obtained implicitly, by a
 second solve with the same (symmetric) operator, not by differentiating the iterations.
@@ -15,6 +17,9 @@ import equinox as eqx
 import jax
 import jax.numpy as jnp
 from jaxtyping import Array, Bool, Float, Int
+
+
+CONVERGENCE_SLACK = 2.0
 
 
 class SolveInfo(eqx.Module):
@@ -50,7 +55,7 @@ def _pcg(matvec, b, x0, inverse_diagonal, rtol, max_iterations):
 
     x, *_, k = jax.lax.while_loop(unfinished, iterate, initial)
     residual = jnp.linalg.norm(b - matvec(x)) / jnp.where(b_norm > 0, b_norm, 1.0)
-    return x, SolveInfo(iterations=k, residual=residual, converged=(k < max_iterations) | (residual <= rtol))
+    return x, SolveInfo(iterations=k, residual=residual, converged=residual <= CONVERGENCE_SLACK * rtol)
 
 
 def solve_spd(

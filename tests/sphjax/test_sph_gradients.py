@@ -19,7 +19,9 @@ def scene64():
     with jax.enable_x64(True):
         scene = hydrostatic_tank(spacing=0.05, depth=0.3, width=0.4)
         config = dataclasses.replace(scene.config, ppe_rtol=1e-12)
-        state = jax.tree_util.tree_map(lambda x: x.astype(jnp.float64) if jnp.issubdtype(x.dtype, jnp.floating) else x, scene.state)
+        state = jax.tree_util.tree_map(
+            lambda x: x.astype(jnp.float64) if jnp.issubdtype(x.dtype, jnp.floating) else x, scene.state
+        )
         yield state, scene.params, config
 
 
