@@ -14,10 +14,20 @@ How a fluid step uses this (once per fluid step Δt, all inside its own jitted s
 Gravity and contact are added inside `advance_bodies`; the fluid supplies pressure forces only.  Build the state
 with `make_bodies` (surface normals and areas of lattice bodies come from `lattice_surface`), the parameters with
 `rigid_params`, and call `validate` on the host before compiling.  A scene without bodies never imports or
-compiles any of this.  `rollout` and `simulate_bodies` run bodies without fluid.
+compiles any of this.  `rollout` and `simulate_bodies` run bodies without fluid; `make_coupled_step` (module
+`fluid`) is the two-way coupled ISPH step, which takes the force on each body from the pair forces of the fluid's
+pressure gradient.
 """
 
 from coupling.contact import contact_force_and_moment, hertz_stiffness, particle_stiffness
+from coupling.fluid import (
+    CoupledConfig,
+    CoupledDiagnostics,
+    CoupledParams,
+    CoupledState,
+    check_coupled,
+    make_coupled_step,
+)
 from coupling.lattice import box_particles, lattice_surface
 from coupling.motion import RigidBodyError, RigidDiagnostics, Trajectory, advance_bodies, rollout, simulate_bodies
 from coupling.rigid import (
@@ -39,6 +49,10 @@ from coupling.validation import validate
 
 __all__ = [
     "Bodies",
+    "CoupledConfig",
+    "CoupledDiagnostics",
+    "CoupledParams",
+    "CoupledState",
     "MassProperties",
     "RigidBodyError",
     "RigidConfig",
@@ -47,10 +61,12 @@ __all__ = [
     "Trajectory",
     "advance_bodies",
     "box_particles",
+    "check_coupled",
     "contact_force_and_moment",
     "fluid_force_and_moment",
     "hertz_stiffness",
     "lattice_surface",
+    "make_coupled_step",
     "make_bodies",
     "mass_properties",
     "particle_positions",
