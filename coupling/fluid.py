@@ -5,8 +5,8 @@ Body particles sit in the particle arrays as kind ``BODY`` at fixed slots, in th
 
 1. places the body particles where the rigid state says, moving at u_i = T + ω × (r_i − r_g);
 2. takes one ISPH step, in which they act as moving boundary particles of the pressure solve;
-3. sums the water's pressure force on them (the pair forces of the step's pressure gradient, so
-   fluid and bodies exchange equal and opposite momentum) into a force and a moment per body;
+3. sums the water's pressure force on them (the pair forces of the step's pressure gradient, with
+   tension clipped to zero as there, so fluid and bodies exchange equal and opposite momentum) into a force and a moment per body;
 4. advances the bodies over the step with that load held constant (``advance_bodies``: gravity
    and Hertz contact are added there), and places the body particles again.
 """
@@ -95,7 +95,8 @@ def make_coupled_step(config: CoupledConfig):
         fluid_state, fluid_diagnostics, pairs = fluid_step(
             eqx.tree_at(lambda s: s.particles, state.fluid, placed), params.fluid
         )
-        force = pressure_force(pairs, fluid_state.particles.pressure, placed.is_fluid, volume)[slots]
+        pressure = jnp.maximum(fluid_state.particles.pressure, 0.0)
+        force = pressure_force(pairs, pressure, placed.is_fluid, volume)[slots]
         total = jax.ops.segment_sum(force, bodies.body_index, num_segments=rigid.body_count)
         moment = jax.ops.segment_sum(
             cross(world_offsets(bodies, rigid), force, rigid.dimension),

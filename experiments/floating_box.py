@@ -7,8 +7,8 @@ The body starts at its analytic equilibrium draft H / 2 (times density / 500 for
 tilted. Writes the body's trajectory and the water's force on it as HDF5 time series (`body/…` datasets, config
 and params as attributes), a PNG of draft, angle and vertical force against time, a snapshot PNG, and with
 --json the mean draft over the second half of the run, its error against ρ_b H / ρ_w, and the largest angle.
-With only two particle layers of freeboard, the body's heave and roll grow until water washes over it, after
-about 3 s at the default spacing; the run then stops with a message and keeps what it had written.
+If a particle leaves the domain or the body's solve fails, the run stops with a message and keeps what it had
+written.
 """
 
 import argparse
