@@ -63,12 +63,14 @@ def test_still_water_stays_in_tank(still_water):
 
 def test_still_water_kinetic_energy_stays_bounded(still_water):
     """The spurious motion saturates instead of growing: the energy of the last 1000 steps stays
-    below twice that of the first 1000 and far below the potential energy released by 1 cm of fall."""
+    below twice that of the first 1000, and stays below a tenth of the potential energy the water would
+release by sinking 1 cm."""
     scene, _, _, _, energy = still_water
     width = scene.description["width"]
     depth = scene.description["depth"]
     assert energy[-4:].max() < 2.0 * energy[:4].max()
-    assert energy.max() < 0.01 * RHO_G * width * depth * 0.01 * 10
+    one_centimetre_drop = RHO_G * width * depth * 0.01
+    assert energy.max() < 0.1 * one_centimetre_drop
 
 
 @pytest.fixture(scope="module")
