@@ -64,7 +64,7 @@ def test_still_water_stays_in_tank(still_water):
 def test_still_water_kinetic_energy_stays_bounded(still_water):
     """The spurious motion saturates instead of growing: the energy of the last 1000 steps stays
     below twice that of the first 1000, and stays below a tenth of the potential energy the water would
-release by sinking 1 cm."""
+    release by sinking 1 cm."""
     scene, _, _, _, energy = still_water
     width = scene.description["width"]
     depth = scene.description["depth"]
