@@ -107,26 +107,14 @@ def run_tank(scene, duration: float, sample_seconds: float = SAMPLE_SECONDS, pro
             samples.append(tank_snapshot(current, params, config, depth, width))
 
     result = {"steps": steps, "dt": config.dt, "particles": int(state.particles.capacity)}
-    t0 = time.perf_counter()
-    with warnings.catch_warnings(record=True) as caught:
-        warnings.simplefilter("always")
-        try:
-            final, config_out, diagnostics = sphjax.simulate(
-                state, params, config, steps=steps, chunk=chunk, callback=record, progress=progress
-            )
-        except (sphjax.SimulationError, ValueError) as error:
-            result.update(
-                ok=False,
-                error=type(error).__name__,
-                message=str(error),
-                failed_step=getattr(error, "step", None),
-                wall_s=time.perf_counter() - t0,
-            )
-            result["warnings"] = _warnings(caught)
-            return result
-    result["wall_s"] = time.perf_counter() - t0
+    outcome, failure = guarded_simulate(
+        state, params, config, steps=steps, chunk=chunk, callback=record, progress=progress
+    )
+    if failure:
+        result.update(failure)
+        return result
+    final, config_out, diagnostics, result["wall_s"], result["warnings"] = outcome
     result["stepping_s"] = stepping_seconds(stamps, steps, result["wall_s"])
-    result["warnings"] = _warnings(caught)
     end = tank_snapshot(final, params, config_out, depth, width)
     mean = {k: float(np.mean([s[k] for s in samples])) for k in samples[0]} if samples else end
     result.update(
@@ -139,13 +127,45 @@ def run_tank(scene, duration: float, sample_seconds: float = SAMPLE_SECONDS, pro
         max_speed_end=end["max_speed"],
         kinetic_energy_end=end["kinetic_energy"],
         fluid_left_tank=end["fluid_left_tank"],
-        ppe_iterations_mean=float(np.mean(diagnostics["ppe_iterations"])),
-        ppe_iterations_max=int(np.max(diagnostics["ppe_iterations"])),
-        ppe_unconverged_steps=int(np.sum(~diagnostics["ppe_converged"])),
-        ppe_residual_max=float(np.max(diagnostics["ppe_residual"])),
-        ppe_residual_above_rtol_steps=int(np.sum(diagnostics["ppe_residual"] > config.ppe_rtol)),
+        **solver_statistics(diagnostics, config.ppe_rtol),
     )
     return result
+
+
+def guarded_simulate(state, params, config, *, steps, chunk, callback, progress=False):
+    """``sphjax.simulate`` with its warnings recorded and its refusals and failures returned as values.
+
+    Returns ((final, config, diagnostics, wall_s, warnings), None) on success and (None, failure) otherwise,
+    where ``failure`` has ok=False, the error's type and message, the failing step, wall_s and warnings.
+    """
+    t0 = time.perf_counter()
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        try:
+            final, config_out, diagnostics = sphjax.simulate(
+                state, params, config, steps=steps, chunk=chunk, callback=callback, progress=progress
+            )
+        except (sphjax.SimulationError, ValueError) as error:
+            return None, {
+                "ok": False,
+                "error": type(error).__name__,
+                "message": str(error),
+                "failed_step": getattr(error, "step", None),
+                "wall_s": time.perf_counter() - t0,
+                "warnings": _warnings(caught),
+            }
+    return (final, config_out, diagnostics, time.perf_counter() - t0, _warnings(caught)), None
+
+
+def solver_statistics(diagnostics: dict, rtol: float) -> dict:
+    """Pressure-solve iterations and residuals over a run, from ``sphjax.simulate``'s diagnostics."""
+    return {
+        "ppe_iterations_mean": float(np.mean(diagnostics["ppe_iterations"])),
+        "ppe_iterations_max": int(np.max(diagnostics["ppe_iterations"])),
+        "ppe_unconverged_steps": int(np.sum(~diagnostics["ppe_converged"])),
+        "ppe_residual_max": float(np.max(diagnostics["ppe_residual"])),
+        "ppe_residual_above_rtol_steps": int(np.sum(diagnostics["ppe_residual"] > rtol)),
+    }
 
 
 def stepping_seconds(stamps: list[tuple[float, int]], steps: int, wall: float) -> float:

@@ -39,7 +39,6 @@ import json
 import math
 import os
 import time
-import warnings
 
 import jax
 import matplotlib
@@ -51,7 +50,7 @@ import matplotlib.pyplot as plt
 
 import sphjax
 from experiments import martin_moyce
-from experiments.calibrate_alpha import _warnings, run_tank, stepping_seconds
+from experiments.calibrate_alpha import guarded_simulate, run_tank, solver_statistics, stepping_seconds
 from sphjax.scenes import dam_break, hydrostatic_tank
 
 T_END = 0.68
@@ -113,25 +112,11 @@ def run_dam_break(values: dict) -> dict:
         fronts.append(martin_moyce.surge_front(x[:, 0], x[:, 1], np.asarray(current.particles.is_fluid), dx, a=a))
 
     result = {"particles": int(state.particles.capacity), "dt": config.dt, "steps": steps}
-    t0 = time.perf_counter()
-    with warnings.catch_warnings(record=True) as caught:
-        warnings.simplefilter("always")
-        try:
-            _, _, diagnostics = sphjax.simulate(
-                state, params, config, steps=steps, chunk=chunk, callback=record, progress=False
-            )
-        except (sphjax.SimulationError, ValueError) as error:
-            result.update(
-                ok=False,
-                error=type(error).__name__,
-                message=str(error),
-                failed_step=getattr(error, "step", None),
-                failed_time=float(times[-1]),
-                wall_s=time.perf_counter() - t0,
-                warnings=_warnings(caught),
-            )
-            return result
-    wall = time.perf_counter() - t0
+    outcome, failure = guarded_simulate(state, params, config, steps=steps, chunk=chunk, callback=record)
+    if failure:
+        result.update(failure, failed_time=float(times[-1]))
+        return result
+    _, _, diagnostics, wall, caught = outcome
     T = martin_moyce.dimensionless_time(np.asarray(times), a=a)
     unshifted, shifted = martin_moyce.front_rms_pair(T, np.asarray(fronts))
     stepping = stepping_seconds(stamps, steps, wall)
@@ -142,14 +127,10 @@ def run_dam_break(values: dict) -> dict:
         front_rms_unshifted=unshifted,
         front_rms_shifted=shifted,
         front=[[float(t), float(z)] for t, z in zip(T, fronts)],
-        ppe_iterations_mean=float(np.mean(diagnostics["ppe_iterations"])),
-        ppe_iterations_max=int(np.max(diagnostics["ppe_iterations"])),
-        ppe_unconverged_steps=int(np.sum(~diagnostics["ppe_converged"])),
-        ppe_residual_max=float(np.max(diagnostics["ppe_residual"])),
-        ppe_residual_above_rtol_steps=int(np.sum(diagnostics["ppe_residual"] > values["rtol"])),
+        **solver_statistics(diagnostics, values["rtol"]),
         density_error_max=float(np.max(diagnostics["density_error"])),
         cfl_max=float(np.max(diagnostics["cfl"])),
-        warnings=_warnings(caught),
+        warnings=caught,
     )
     return result
 
