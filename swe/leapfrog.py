@@ -226,10 +226,19 @@ class _Axis:
     def join(self, first, interior, last):
         return jnp.concatenate([first, interior, last], axis=self.axis)
 
-    def pad_edge(self, array):
+    def differences(self, array):
+        """The differences to the next and from the previous slice along this axis, zero beyond the ends."""
+        if self.axis == array.ndim - 1:
+            # XLA on CPU does not vectorize a padding along the contiguous axis inside a fused loop; repeating
+            # the end slices into a buffer of its own and differencing slices of it keeps the loops vectorized.
+            width = [(0, 0)] * array.ndim
+            width[self.axis] = (1, 1)
+            padded = jnp.pad(array, width, mode="edge")
+            middle = self.inner(padded)
+            return self.part(padded, 2, 0) - middle, middle - self.part(padded, 0, -2)
+        step = self.high(array) - self.low(array)
         width = [(0, 0)] * array.ndim
-        width[self.axis] = (1, 1)
-        return jnp.pad(array, width, mode="edge")
+        return jnp.pad(step, [(0, 1)] + width[1:]), jnp.pad(step, [(1, 0)] + width[1:])
 
 
 def _interior_face_depth(config, eta, depth, inner_velocity, along: _Axis):
@@ -258,22 +267,28 @@ def _advection(velocity, flux, across_flux, mean_depth, spacing, across_spacing,
     Duinmeijer (2003): where the flow slows down along itself the momentum-conserving form
     ``(d(q u*)/dx - u dq/dx) / D`` (cell-mean flux ``q``, upwind face velocity ``u*``), so bores move at the
     right speed; where it speeds up the energy-head form ``d(u²/2)/dx``, so a front running onto dry land
-    is not held back. Across the flow (``across``, None for a transect) the momentum-conserving form is used."""
+    is not held back. Across the flow (``across``, None for a transect) the momentum-conserving form is used.
+
+    The momentum-conserving form is evaluated as ``min(q+, 0) (u+ - u) + max(q-, 0) (u - u-)``, with
+    ``q-``, ``q+`` the fluxes behind and ahead of the face and ``u-``, ``u+`` the velocities there (the
+    same upwind differences, without selecting products); beyond the outer rows the difference is zero.
+    """
     inner = along.inner(velocity)
-    upstream = jnp.where(inner >= 0, along.part(velocity, 0, -2), along.part(velocity, 2, 0))
+    behind, ahead = along.part(velocity, 0, -2), along.part(velocity, 2, 0)
+    upstream = jnp.where(inner >= 0, behind, ahead)
     direction = jnp.where(inner >= 0, 1.0, -1.0)
     energy = direction * 0.5 * (inner * inner - upstream * upstream) / spacing
     discharge = 0.5 * (along.low(flux) + along.high(flux))
-    carried = discharge * jnp.where(discharge >= 0, along.low(velocity), along.high(velocity))
-    change = (along.high(carried) - along.low(carried)) - inner * (along.high(discharge) - along.low(discharge))
+    change = jnp.minimum(along.high(discharge), 0.0) * (ahead - inner) + jnp.maximum(
+        along.low(discharge), 0.0
+    ) * (inner - behind)
     result = jnp.where(inner * inner > upstream * upstream, energy, change / (spacing * mean_depth))
     if across is not None:
         across_discharge = 0.5 * (along.low(across_flux) + along.high(across_flux))
-        padded = across.pad_edge(inner)
-        carried = across_discharge * jnp.where(across_discharge >= 0, across.low(padded), across.high(padded))
-        cross = (across.high(carried) - across.low(carried)) - inner * (
-            across.high(across_discharge) - across.low(across_discharge)
-        )
+        to_next, from_previous = (along.inner(difference) for difference in across.differences(velocity))
+        cross = jnp.minimum(across.high(across_discharge), 0.0) * to_next + jnp.maximum(
+            across.low(across_discharge), 0.0
+        ) * from_previous
         result = result + cross / (across_spacing * mean_depth)
     return result
 
@@ -333,11 +348,13 @@ def _limit_outflow(config, total, flux_x, flux_y, two_dimensional):
     available = jnp.maximum(total, 0.0)
     excess = outflow > available
     factor = jnp.where(excess, available / jnp.where(excess, outflow, 1.0), 1.0)
-    factor_x = jnp.pad(factor, ((0, 0), (1, 1)), constant_values=1.0)
-    flux_x = flux_x * jnp.where(flux_x >= 0, factor_x[:, :-1], factor_x[:, 1:])
+    def beside(width):
+        return jnp.pad(factor, width, constant_values=1.0)
+
+    # One padding per side, each with a single consumer, so that XLA fuses them into the flux update.
+    flux_x = flux_x * jnp.where(flux_x >= 0, beside(((0, 0), (1, 0))), beside(((0, 0), (0, 1))))
     if two_dimensional:
-        factor_y = jnp.pad(factor, ((1, 1), (0, 0)), constant_values=1.0)
-        flux_y = flux_y * jnp.where(flux_y >= 0, factor_y[:-1, :], factor_y[1:, :])
+        flux_y = flux_y * jnp.where(flux_y >= 0, beside(((1, 0), (0, 0))), beside(((0, 1), (0, 0))))
     return flux_x, flux_y
 
 
