@@ -4,7 +4,7 @@ A run is ``config`` (static structure), ``params`` (what a study varies) and ``s
 evolves); ``make_step(config)`` gives the pure step ``step(state, params) -> (state, diagnostics)``.
 """
 
-from .boundary import free_surface, held_at_zero, wetted_walls
+from .boundary import free_surface, held_at_zero, wall_contact, wetted_walls
 from .io import RunWriter, read_diagnostics, read_metadata, read_snapshots
 from .isph import (
     DEFAULT_RELAXATION,
@@ -87,6 +87,7 @@ __all__ = [
     "summation_density",
     "symmetric_gradient",
     "time_step_bounds",
+    "wall_contact",
     "wall_layers",
     "wetted_walls",
 ]

@@ -8,9 +8,11 @@ Per step, with one neighbour list built at the current positions:
    held at the pressure they carry on inflow particles (kind INFLOW: prescribed velocity and
    pressure, see ``coupling.interface``), solved matrix-free by Jacobi-preconditioned CG
    warm-started from the last pressure;
-3. projection: u = u* - (dt / rho0) grad p, then r = r + dt u, with the pairwise-symmetric
-   pressure gradient V sum_j (p_i + p_j) grad W_ij, which conserves momentum and lets positive
-   wall pressure push fluid off the walls.
+3. projection: u = u* - (dt / rho0) grad p, with the pairwise-symmetric pressure gradient
+   V sum_j (p_i + p_j) grad W_ij, which conserves momentum and lets positive wall pressure push
+   fluid off the walls; then the wall contact (``boundary.wall_contact``: no fluid particle
+   closes in on a wall particle to less than 0.9 dx in 3D, 0.8 dx in 2D, within the step) and
+   r = r + dt u.
 
 Non-fluid particles move with the velocity they carry (zero for fixed walls), so prescribed
 boundary motion needs nothing more than setting their velocity. Wall particles (several layers) are unknowns of the same equation: their velocity enters the
@@ -35,7 +37,7 @@ import jax.numpy as jnp
 import numpy as np
 from jaxtyping import Array, Bool, Float, Int
 
-from .boundary import held_at_zero
+from .boundary import held_at_zero, wall_contact
 from .kernels import SUPPORT_RADIUS, Kernel, lattice_sum
 from .neighbors import CellGrid, build_neighbor_list, suggested_capacities
 from .operators import divergence, gather, laplacian, make_pairs, summation_density, symmetric_gradient
@@ -317,7 +319,8 @@ def make_step_with_pairs(config: ISPHConfig):
         pressure = jnp.where(held, prescribed, pressure)
 
         pressure_gradient = symmetric_gradient(pairs, jnp.maximum(pressure, 0.0), volume)
-        new_velocity = jnp.where(fluid[:, None], predicted - dt / rho0 * pressure_gradient, predicted)
+        projected = jnp.where(fluid[:, None], predicted - dt / rho0 * pressure_gradient, predicted)
+        new_velocity = wall_contact(pairs, particles, projected, dt, config.spacing)
         new_position = position + dt * new_velocity
 
         active = particles.active

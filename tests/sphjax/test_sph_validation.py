@@ -100,13 +100,28 @@ def test_dam_break_front_against_martin_moyce(dam_break_2d):
     assert np.all(np.diff(Z[T > 0.4]) >= -0.02)
 
 
-def test_dam_break_3d_conserves_mass_and_stays_finite():
-    scene = dam_break(dim=3, resolution=10, breadth=0.5)
-    steps = int(round(0.5 / scene.config.dt))
-    state, _, diagnostics = simulate(scene.state, scene.params, scene.config, steps=steps, chunk=50, progress=False)
+def test_dam_break_3d_runs_one_second_inside_the_tank():
+    """1 s at the default CFL, a/10: the fluid count is exact, everything stays finite, and after
+    every chunk of 10 steps no fluid particle lies outside the tank's inner walls (4a x a/2 x 2.5a)."""
+    breadth = 0.5
+    scene = dam_break(dim=3, resolution=10, breadth=breadth)
+    a = scene.description["column"]
+    inner = np.array([4.0 * a, breadth, 2.5 * a])
+    outside = []
+
+    def record(state, _):
+        fluid = np.asarray(state.particles.is_fluid)
+        position = np.asarray(state.particles.position)[fluid]
+        outside.append(int(np.sum(np.any((position <= 0.0) | (position >= inner), axis=1))))
+
+    chunk = 10
+    steps = chunk * int(np.ceil(1.0 / scene.config.dt / chunk))
+    state, _, diagnostics = simulate(
+        scene.state, scene.params, scene.config, steps=steps, chunk=chunk, callback=record, progress=False
+    )
+    assert float(state.time) >= 1.0
     fluid = np.asarray(state.particles.is_fluid)
     assert fluid.sum() == scene.description["fluid_particles"]
     assert not diagnostics["nonfinite"].any()
-    position = np.asarray(state.particles.position)[fluid]
-    assert np.all(position[:, 0] < 4.0) and np.all(position[:, 2] < 2.5)
-    assert np.max(position[:, 0]) > 1.5
+    assert outside == [0] * (steps // chunk)
+    assert np.max(np.asarray(state.particles.position)[fluid, 0]) > 1.5
