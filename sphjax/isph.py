@@ -10,9 +10,9 @@ Per step, with one neighbour list built at the current positions:
    warm-started from the last pressure;
 3. projection: u = u* - (dt / rho0) grad p, with the pairwise-symmetric pressure gradient
    V sum_j (p_i + p_j) grad W_ij, which conserves momentum and lets positive wall pressure push
-   fluid off the walls; then the wall contact (``boundary.wall_contact``: no fluid particle
-   closes in on a wall particle to less than 0.9 dx in 3D, 0.8 dx in 2D, within the step) and
-   r = r + dt u.
+   fluid off the walls; then, where the config asks for it, the wall contact
+   (``boundary.wall_contact``: no fluid particle closes in on a wall particle to less than
+   0.9 dx in 3D, 0.8 dx in 2D, within the step) and r = r + dt u.
 
 Non-fluid particles move with the velocity they carry (zero for fixed walls), so prescribed
 boundary motion needs nothing more than setting their velocity. Wall particles (several layers) are unknowns of the same equation: their velocity enters the
@@ -56,7 +56,8 @@ class ISPHConfig:
 
     Lengths in metres, times in seconds. ``velocity_scale`` is the largest speed the run is
     expected to reach (m/s); it sets the CFL bound on ``dt``. Capacities of 0 are sized
-    automatically from the spacing.
+    automatically from the spacing. ``wall_contact`` adds the wall contact after the projection
+    (``boundary.wall_contact``), for scenes whose thin fronts hit walls fast (the 3D dam break).
     """
 
     dim: int
@@ -73,6 +74,7 @@ class ISPHConfig:
     ppe_max_iterations: int = 2000
     free_surface_threshold: float = 0.75
     cfl_limit: float = 0.25
+    wall_contact: bool = False
 
     def __post_init__(self):
         if self.dim not in (2, 3):
@@ -87,6 +89,8 @@ class ISPHConfig:
             raise ValueError(f"ppe_rtol: must lie in (0, 1), got {self.ppe_rtol}")
         if self.ppe_max_iterations < 1:
             raise ValueError(f"ppe_max_iterations: must be >= 1, got {self.ppe_max_iterations}")
+        if not isinstance(self.wall_contact, bool):
+            raise ValueError(f"wall_contact: must be True or False, got {self.wall_contact!r}")
         if self.cfl_limit > 1.0:
             raise ValueError(f"cfl_limit: must lie in (0, 1], got {self.cfl_limit}")
         for name in ("neighbor_capacity", "cell_capacity"):
@@ -320,7 +324,10 @@ def make_step_with_pairs(config: ISPHConfig):
 
         pressure_gradient = symmetric_gradient(pairs, jnp.maximum(pressure, 0.0), volume)
         projected = jnp.where(fluid[:, None], predicted - dt / rho0 * pressure_gradient, predicted)
-        new_velocity = wall_contact(pairs, particles, projected, dt, config.spacing)
+        if config.wall_contact:
+            new_velocity = wall_contact(pairs, particles, projected, dt, config.spacing)
+        else:
+            new_velocity = projected
         new_position = position + dt * new_velocity
 
         active = particles.active

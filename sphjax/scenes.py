@@ -79,7 +79,9 @@ def dam_break(
     """A column ``column`` wide and twice as high at the left of a closed tank 4a long, 2.5a high.
 
     ``resolution`` is a / spacing. In 3D the tank is ``breadth`` across (default a / 2) and the
-    column spans it. The expected top speed is sqrt(2 g 2a).
+    column spans it. The expected top speed is sqrt(2 g 2a). In 3D the wall contact is on (its thin
+    surge front hits the far wall at 6.5 m/s at a/10 and passed through it without); override with
+    ``wall_contact=``.
     """
     a = column
     spacing = a / resolution
@@ -91,6 +93,7 @@ def dam_break(
     fluid = lattice_block([0.0] * dim, column_hi, spacing)
     walls = wall_layers([0.0] * dim, tank_hi, spacing, layers=layers, open_top=False)
     speed = math.sqrt(2 * GRAVITY * 2 * a)
+    overrides = {"wall_contact": dim == 3, **overrides}
     config = _config(dim, spacing, tank_hi, speed, layers, cfl, overrides)
     params = default_params(dim, relaxation=relaxation)
     state = initial_state(make_particles(fluid, walls))

@@ -30,6 +30,7 @@ def config_with(**changes):
         ({"neighbor_capacity": -1}, "neighbor_capacity"),
         ({"ppe_rtol": 2.0}, "ppe_rtol"),
         ({"domain_lo": (0.0,)}, "domain_lo"),
+        ({"wall_contact": 1}, "wall_contact"),
     ],
 )
 def test_invalid_config_is_refused(changes, field):
