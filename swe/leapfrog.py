@@ -237,8 +237,9 @@ class _Axis:
             middle = self.inner(padded)
             return self.part(padded, 2, 0) - middle, middle - self.part(padded, 0, -2)
         step = self.high(array) - self.low(array)
-        width = [(0, 0)] * array.ndim
-        return jnp.pad(step, [(0, 1)] + width[1:]), jnp.pad(step, [(1, 0)] + width[1:])
+        after, before = [(0, 0)] * array.ndim, [(0, 0)] * array.ndim
+        after[self.axis], before[self.axis] = (0, 1), (1, 0)
+        return jnp.pad(step, after), jnp.pad(step, before)
 
 
 def _interior_face_depth(config, eta, depth, inner_velocity, along: _Axis):
@@ -279,16 +280,18 @@ def _advection(velocity, flux, across_flux, mean_depth, spacing, across_spacing,
     direction = jnp.where(inner >= 0, 1.0, -1.0)
     energy = direction * 0.5 * (inner * inner - upstream * upstream) / spacing
     discharge = 0.5 * (along.low(flux) + along.high(flux))
-    change = jnp.minimum(along.high(discharge), 0.0) * (ahead - inner) + jnp.maximum(
-        along.low(discharge), 0.0
-    ) * (inner - behind)
+    change = (
+        jnp.minimum(along.high(discharge), 0.0) * (ahead - inner)
+        + jnp.maximum(along.low(discharge), 0.0) * (inner - behind)
+    )
     result = jnp.where(inner * inner > upstream * upstream, energy, change / (spacing * mean_depth))
     if across is not None:
         across_discharge = 0.5 * (along.low(across_flux) + along.high(across_flux))
         to_next, from_previous = (along.inner(difference) for difference in across.differences(velocity))
-        cross = jnp.minimum(across.high(across_discharge), 0.0) * to_next + jnp.maximum(
-            across.low(across_discharge), 0.0
-        ) * from_previous
+        cross = (
+            jnp.minimum(across.high(across_discharge), 0.0) * to_next
+            + jnp.maximum(across.low(across_discharge), 0.0) * from_previous
+        )
         result = result + cross / (across_spacing * mean_depth)
     return result
 
@@ -348,6 +351,7 @@ def _limit_outflow(config, total, flux_x, flux_y, two_dimensional):
     available = jnp.maximum(total, 0.0)
     excess = outflow > available
     factor = jnp.where(excess, available / jnp.where(excess, outflow, 1.0), 1.0)
+
     def beside(width):
         return jnp.pad(factor, width, constant_values=1.0)
 
