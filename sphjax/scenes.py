@@ -79,8 +79,8 @@ def dam_break(
     """A column ``column`` wide and twice as high at the left of a closed tank 4a long, 2.5a high.
 
     ``resolution`` is a / spacing. In 3D the tank is ``breadth`` across (default a / 2) and the
-    column spans it. The expected top speed is sqrt(2 g 2a). In 3D the wall contact is on (its thin
-    surge front hits the far wall at 6.5 m/s at a/10 and passed through it without); override with
+    column spans it. The expected top speed is sqrt(2 g 2a). In 3D the wall contact is on: at a/10
+    the thin surge front hits the far wall at 6.5 m/s and, without it, goes through; override with
     ``wall_contact=``.
     """
     a = column
