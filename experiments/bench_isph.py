@@ -196,7 +196,8 @@ def bench_one(dim: int, target: int, steps: int, repeats: int) -> dict:
     )
 
     pairs = sphjax.make_pairs(position, neighbors, kernel, h)
-    held = sphjax.held_at_zero(pairs, start.particles, config.particle_volume, config.free_surface_threshold)
+    surface = sphjax.free_surface(pairs, start.particles, config.particle_volume, config.free_surface_threshold)
+    held = sphjax.held_at_zero(pairs, start.particles, surface)
     weight = config.particle_volume * pairs.laplacian_weight
     row_sum = jnp.sum(weight, axis=1)
     scale = 1.0 / jnp.max(row_sum)

@@ -2,6 +2,7 @@
 
     python -m experiments.dam_break [--dim 2|3] [--resolution N] [--time 0.68] [--out output/dam_break]
                                     [--json PATH] [--relaxation ALPHA]
+                                    [--free-surface held|deficit]
 
 A column a = 1 m wide and 2a high (3D: a/2 across) collapses in a closed tank 4a long
 (sphjax.scenes.dam_break); ``--resolution`` is a / dx (default 40 in 2D, 10 in 3D). The front is
@@ -56,6 +57,12 @@ def parse_args(argv=None):
         type=float,
         default=None,
         help="seconds between HDF5 snapshots (default: every chunk, about 0.015 s)",
+    )
+    parser.add_argument(
+        "--free-surface",
+        choices=sphjax.FREE_SURFACE_CONDITIONS,
+        default="held",
+        help="free-surface condition of the pressure solve (ISPHConfig.free_surface)",
     )
     parser.add_argument("--out", type=Path, default=Path("output/dam_break"))
     parser.add_argument("--json", type=Path, default=None, help="write the metrics here")
@@ -196,7 +203,12 @@ def main(argv=None) -> dict:
     args = parse_args(argv)
     a = args.column
     scene = scenes.dam_break(
-        dim=args.dim, column=a, resolution=args.resolution, relaxation=args.relaxation, cfl=args.cfl
+        dim=args.dim,
+        column=a,
+        resolution=args.resolution,
+        relaxation=args.relaxation,
+        cfl=args.cfl,
+        free_surface=args.free_surface,
     )
     config, params = scene.config, scene.params
     gravity = float(-np.asarray(params.gravity)[-1])
@@ -214,6 +226,7 @@ def main(argv=None) -> dict:
         "dim": args.dim,
         "resolution": args.resolution,
         "cfl": args.cfl,
+        "free_surface": args.free_surface,
         "breadth": breadth,
         **scene.description,
     }

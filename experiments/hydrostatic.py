@@ -2,6 +2,7 @@
 
     python -m experiments.hydrostatic [--dim 2|3] [--spacing 0.025] [--depth 0.5] [--time 2.0]
                                       [--out output/hydrostatic] [--json PATH] [--relaxation ALPHA]
+                                      [--free-surface held|deficit]
 
 Runs sphjax.scenes.hydrostatic_tank with sphjax.simulate (progress bar), writes snapshots every
 ``--snapshot-interval`` seconds (rounded to whole chunks) to OUT/run.h5 (+ run.xdmf for ParaView), a PNG of the final state
@@ -48,6 +49,12 @@ def parse_args(argv=None):
     parser.add_argument("--relaxation", type=float, default=sphjax.DEFAULT_RELAXATION, help="alpha of Asai et al.")
     parser.add_argument("--cfl", type=float, default=0.2, help="dt = cfl h / sqrt(g H)")
     parser.add_argument("--snapshot-interval", type=float, default=0.1, help="seconds between HDF5 snapshots")
+    parser.add_argument(
+        "--free-surface",
+        choices=sphjax.FREE_SURFACE_CONDITIONS,
+        default="held",
+        help="free-surface condition of the pressure solve (ISPHConfig.free_surface)",
+    )
     parser.add_argument("--out", type=Path, default=Path("output/hydrostatic"))
     parser.add_argument("--json", type=Path, default=None, help="write the metrics here")
     parser.add_argument("--no-progress", action="store_true")
@@ -198,7 +205,13 @@ def main(argv=None) -> dict:
     args = parse_args(argv)
     width = args.depth if args.width is None else args.width
     scene = scenes.hydrostatic_tank(
-        dim=args.dim, spacing=args.spacing, depth=args.depth, width=width, relaxation=args.relaxation, cfl=args.cfl
+        dim=args.dim,
+        spacing=args.spacing,
+        depth=args.depth,
+        width=width,
+        relaxation=args.relaxation,
+        cfl=args.cfl,
+        free_surface=args.free_surface,
     )
     config, params = scene.config, scene.params
     chunk = max(1, round(0.05 / config.dt))  # kinetic energy sampled every ~0.05 s
@@ -210,7 +223,7 @@ def main(argv=None) -> dict:
     args.out.mkdir(parents=True, exist_ok=True)
     h5_path = args.out / "run.h5"
     energy: list[tuple[float, float]] = []
-    description = {"name": "hydrostatic_tank", "dim": args.dim, "cfl": args.cfl, **scene.description}
+    description = {"name": "hydrostatic_tank", "dim": args.dim, "cfl": args.cfl, "free_surface": args.free_surface, **scene.description}
     print(
         f"hydrostatic tank {args.dim}D: H = {args.depth} m, width {width} m, dx = {args.spacing} m, "
         f"{particles} particles ({fluid_particles} fluid), dt = {config.dt:.4g} s, {steps} steps, alpha = {args.relaxation}"

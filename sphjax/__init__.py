@@ -8,6 +8,7 @@ from .boundary import free_surface, held_at_zero, wall_contact, wetted_walls
 from .io import RunWriter, read_diagnostics, read_metadata, read_snapshots
 from .isph import (
     DEFAULT_RELAXATION,
+    FREE_SURFACE_CONDITIONS,
     ISPHConfig,
     ISPHParams,
     ISPHState,
@@ -47,6 +48,7 @@ __all__ = [
     "WALL",
     "CellGrid",
     "ConvergenceWarning",
+    "FREE_SURFACE_CONDITIONS",
     "ISPHConfig",
     "ISPHParams",
     "ISPHState",

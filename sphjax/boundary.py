@@ -2,7 +2,8 @@
 the contact of fluid with wall particles.
 
 Fluid particles whose position divergence falls below ``threshold * d`` (a full support gives
-about d) lie on the free surface and are held at p = 0. Wall and body particles carry pressure only where
+about d) lie on the free surface and are held at p = 0 where the config's ``free_surface`` is
+``"held"``. Wall and body particles carry pressure only where
 they are wetted: linked to a fluid or inflow particle by a chain of up to three neighbour pairs;
 drier walls, and inactive slots, are held at p = 0 too (inflow particles are held at the pressure
 they carry, in the step). The held set enters the pressure equation as
@@ -42,11 +43,12 @@ def wetted_walls(pairs: Pairs, particles: Particles) -> Bool[Array, " n"]:
     return wet & boundary
 
 
-def held_at_zero(pairs: Pairs, particles: Particles, volume, threshold: float) -> Bool[Array, " n"]:
-    """Particles whose pressure is fixed at zero in the pressure Poisson equation."""
+def held_at_zero(pairs: Pairs, particles: Particles, surface: Bool[Array, " n"] | None) -> Bool[Array, " n"]:
+    """Particles whose pressure is fixed at zero in the pressure Poisson equation: inactive slots,
+    dry walls and, unless ``surface`` is None, the free-surface particles it marks."""
     wet = wetted_walls(pairs, particles)
-    surface = free_surface(pairs, particles, volume, threshold)
-    return ~particles.active | surface | (~particles.is_fluid & ~wet)
+    held = ~particles.active | (~particles.is_fluid & ~wet)
+    return held if surface is None else held | surface
 
 
 CONTACT_DISTANCE = {2: 0.8, 3: 0.9}

@@ -4,10 +4,11 @@ Per step, with one neighbour list built at the current positions:
 
 1. predictor: u* = u + dt (nu lap u + g) for fluid particles (walls keep their velocity);
 2. pressure Poisson equation, lap p = (rho0 / dt) div u* + alpha (rho0 - rho) / dt^2, with rho the
-   summation density, the Shao–Lo Laplacian, p = 0 on free-surface and dry-wall particles and p
-   held at the pressure they carry on inflow particles (kind INFLOW: prescribed velocity and
-   pressure, see ``coupling.interface``), solved matrix-free by Jacobi-preconditioned CG
-   warm-started from the last pressure;
+   summation density, the Shao–Lo Laplacian, p = 0 on dry-wall particles, p held at the pressure
+   they carry on inflow particles (kind INFLOW: prescribed velocity and pressure, see
+   ``coupling.interface``) and the free-surface condition p = 0 in one of two forms (config
+   ``free_surface``), solved matrix-free by Jacobi-preconditioned CG warm-started from the last
+   pressure;
 3. projection: u = u* - (dt / rho0) grad p, with the pairwise-symmetric pressure gradient
    V sum_j (p_i + p_j) grad W_ij, which conserves momentum and lets positive wall pressure push
    fluid off the walls; then, where the config asks for it, the wall contact
@@ -19,6 +20,15 @@ boundary motion needs nothing more than setting their velocity. Wall particles (
 divergence, wall–wall pairs the Laplacian, so the pressure continues into the wall with zero
 normal gradient at its outer edge; the fluid's jump in velocity at the wall is the source that
 builds the wall pressure which keeps the fluid out.
+
+The free-surface condition: with ``"held"`` (the default) fluid particles flagged as on the
+surface (``boundary.free_surface``) are held at p = 0; with ``"deficit"`` no particle is flagged and
+every fluid particle solves for its pressure, the part of its kernel support that holds no
+particle counting as fluid at p = 0 (its row's diagonal gets the Laplacian weight missing from a
+full support, ``ISPHConfig.full_laplacian_weight``), so p falls to zero at the edge of the water
+without a threshold. Both keep the operator symmetric. In the still tank the held surface row
+pumps energy into the layer below it and the water never comes to rest; with ``"deficit"`` its
+kinetic energy decays (docs/sphjax.md).
 
 alpha = 0 gives a purely divergence-free projection, alpha = 1 the strict density-invariant one;
 a small alpha lets the density error relax back over a few steps, which is Asai et al.'s
@@ -37,12 +47,15 @@ import jax.numpy as jnp
 import numpy as np
 from jaxtyping import Array, Bool, Float, Int
 
-from .boundary import held_at_zero, wall_contact
-from .kernels import SUPPORT_RADIUS, Kernel, lattice_sum
+from .boundary import free_surface, held_at_zero, wall_contact
+from .kernels import SUPPORT_RADIUS, Kernel, lattice_laplacian_sum, lattice_sum
 from .neighbors import CellGrid, build_neighbor_list, suggested_capacities
 from .operators import divergence, gather, laplacian, make_pairs, summation_density, symmetric_gradient
 from .particles import Particles
 from .solver import solve_spd
+
+
+FREE_SURFACE_CONDITIONS = ("held", "deficit")
 
 
 def _positive(name: str, value: float) -> None:
@@ -75,6 +88,7 @@ class ISPHConfig:
     free_surface_threshold: float = 0.75
     cfl_limit: float = 0.25
     wall_contact: bool = False
+    free_surface: str = "held"
 
     def __post_init__(self):
         if self.dim not in (2, 3):
@@ -89,6 +103,10 @@ class ISPHConfig:
             raise ValueError(f"ppe_rtol: must lie in (0, 1), got {self.ppe_rtol}")
         if self.ppe_max_iterations < 1:
             raise ValueError(f"ppe_max_iterations: must be >= 1, got {self.ppe_max_iterations}")
+        if self.free_surface not in FREE_SURFACE_CONDITIONS:
+            raise ValueError(
+                f"free_surface: must be one of {', '.join(FREE_SURFACE_CONDITIONS)}, got {self.free_surface!r}"
+            )
         if not isinstance(self.wall_contact, bool):
             raise ValueError(f"wall_contact: must be True or False, got {self.wall_contact!r}")
         if self.cfl_limit > 1.0:
@@ -135,6 +153,11 @@ class ISPHConfig:
     def particle_volume(self) -> float:
         """Volume per particle (m^d) that makes summation density equal rho0 on the initial lattice."""
         return 1.0 / lattice_sum(self.kernel_function, self.spacing, self.smoothing_length)
+
+    @cached_property
+    def full_laplacian_weight(self) -> float:
+        """V sum_j w_ij of the Shao–Lo Laplacian over a full support on the initial lattice (1/m^2)."""
+        return self.particle_volume * lattice_laplacian_sum(self.kernel_function, self.spacing, self.smoothing_length)
 
     @property
     def capacities(self) -> tuple[int, int]:
@@ -296,7 +319,8 @@ def make_step_with_pairs(config: ISPHConfig):
         predicted = jnp.where(fluid[:, None], velocity + dt * acceleration, velocity)
 
         inflow = particles.is_inflow
-        held = held_at_zero(pairs, particles, volume, config.free_surface_threshold) | inflow
+        surface = free_surface(pairs, particles, volume, config.free_surface_threshold)
+        held = held_at_zero(pairs, particles, surface if config.free_surface == "held" else None) | inflow
         prescribed = jnp.where(inflow, particles.pressure, 0.0)
         compression = jnp.where(fluid, rho0 - density, 0.0)
         source = rho0 / dt * divergence(pairs, predicted, volume) + params.relaxation * compression / dt**2
@@ -304,6 +328,8 @@ def make_step_with_pairs(config: ISPHConfig):
         from_prescribed = jnp.sum(weight * gather(pairs, prescribed), axis=1)
         rhs = jnp.where(held, prescribed, from_prescribed - source)
         row_sum = jnp.sum(weight, axis=1)
+        if config.free_surface == "deficit":
+            row_sum = row_sum + jnp.where(fluid & ~held, jnp.maximum(config.full_laplacian_weight - row_sum, 0.0), 0.0)
         diagonal = jnp.where(held | (row_sum <= 0), 1.0, row_sum)
 
         def operator(p):
@@ -351,7 +377,7 @@ def make_step_with_pairs(config: ISPHConfig):
             max_speed=max_speed,
             cfl=max_speed * dt / h,
             density_error=jnp.max(jnp.where(interior, jnp.abs(density - rho0), 0.0)) / rho0,
-            free_surface_count=jnp.sum(fluid & held),
+            free_surface_count=jnp.sum(surface),
             nonfinite=~jnp.all(finite),
             first_nonfinite=jnp.argmin(finite),
         )

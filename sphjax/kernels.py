@@ -75,6 +75,23 @@ def kernel_gradient(kernel: Kernel, offset: Float[Array, "... d"], h: float | Ar
     return factor[..., None] * offset
 
 
+def laplacian_pair_weight(
+    kernel: Kernel, r: Float[Array, "..."], r_squared: Float[Array, "..."], h: float | Array
+) -> Float[Array, "..."]:
+    """-2 r dW/dr / (r^2 + 0.01 h^2), the non-negative pair weight of the Shao–Lo / Morris Laplacian,
+    for pair distances ``r`` and their squares ``r_squared``."""
+    return -2.0 * r * kernel.derivative(r, h) / (r_squared + 0.01 * h**2)
+
+
+def _lattice_distances(dim: int, spacing: float, h: float):
+    import numpy as np
+
+    reach = int(math.ceil(SUPPORT_RADIUS * h / spacing)) + 1
+    axis = np.arange(-reach, reach + 1) * spacing
+    grids = np.meshgrid(*([axis] * dim), indexing="ij")
+    return np.sqrt(sum(g**2 for g in grids)).ravel()
+
+
 def lattice_sum(kernel: Kernel, spacing: float, h: float) -> float:
     """Sum of W over a perfect square (cubic) lattice of the given spacing, self included, in 1/m^d.
 
@@ -83,9 +100,18 @@ def lattice_sum(kernel: Kernel, spacing: float, h: float) -> float:
     import jax
     import numpy as np
 
-    reach = int(math.ceil(SUPPORT_RADIUS * h / spacing)) + 1
-    axis = np.arange(-reach, reach + 1) * spacing
-    grids = np.meshgrid(*([axis] * kernel.dim), indexing="ij")
-    r = np.sqrt(sum(g**2 for g in grids)).ravel()
+    r = _lattice_distances(kernel.dim, spacing, h)
     with jax.ensure_compile_time_eval():
         return float(np.sum(np.asarray(kernel.value(jnp.asarray(r), h))))
+
+
+def lattice_laplacian_sum(kernel: Kernel, spacing: float, h: float) -> float:
+    """Sum of :func:`laplacian_pair_weight` over the neighbours of one particle of a perfect square
+    (cubic) lattice, in 1/m^2: the row sum of a full support."""
+    import jax
+    import numpy as np
+
+    r = _lattice_distances(kernel.dim, spacing, h)
+    r = r[r > 0]
+    with jax.ensure_compile_time_eval():
+        return float(np.sum(np.asarray(laplacian_pair_weight(kernel, jnp.asarray(r), jnp.asarray(r**2), h))))

@@ -12,7 +12,7 @@ import jax
 import jax.numpy as jnp
 from jaxtyping import Array, Bool, Float, Int
 
-from .kernels import Kernel, kernel_gradient
+from .kernels import Kernel, kernel_gradient, laplacian_pair_weight
 from .neighbors import NeighborList
 
 
@@ -30,8 +30,8 @@ class Pairs(eqx.Module):
 def make_pairs(position: Float[Array, "n d"], neighbors: NeighborList, kernel: Kernel, h: float) -> Pairs:
     """Evaluate kernel values and gradients for every listed pair.
 
-    ``laplacian_weight`` is ``-2 r dW/dr / (r^2 + 0.01 h^2)``, the non-negative pair weight of the
-    Shao–Lo / Morris Laplacian.
+    ``laplacian_weight`` is :func:`~sphjax.kernels.laplacian_pair_weight`, the non-negative pair
+    weight of the Shao–Lo / Morris Laplacian.
     """
     mask = neighbors.mask
     offset = jnp.where(mask[..., None], position[:, None, :] - position[neighbors.indices], 0.0)
@@ -39,7 +39,7 @@ def make_pairs(position: Float[Array, "n d"], neighbors: NeighborList, kernel: K
     r = jnp.sqrt(jnp.where(mask, r2, 1.0))
     weight = jnp.where(mask, kernel.value(r, h), 0.0)
     gradient = jnp.where(mask[..., None], kernel_gradient(kernel, offset, h), 0.0)
-    laplacian_weight = jnp.where(mask, -2.0 * r * kernel.derivative(r, h) / (r2 + 0.01 * h**2), 0.0)
+    laplacian_weight = jnp.where(mask, laplacian_pair_weight(kernel, r, r2, h), 0.0)
     return Pairs(
         indices=neighbors.indices,
         mask=mask,

@@ -31,6 +31,7 @@ def config_with(**changes):
         ({"ppe_rtol": 2.0}, "ppe_rtol"),
         ({"domain_lo": (0.0,)}, "domain_lo"),
         ({"wall_contact": 1}, "wall_contact"),
+        ({"free_surface": "flagged"}, "free_surface"),
     ],
 )
 def test_invalid_config_is_refused(changes, field):

@@ -15,7 +15,7 @@ from sphjax import (
     make_pairs,
     perturbed_lattice,
 )
-from sphjax.kernels import lattice_sum
+from sphjax.kernels import lattice_laplacian_sum, lattice_sum
 
 SPACING = 0.1
 
@@ -83,3 +83,15 @@ def test_divergence_of_linear_vector_field_on_lattice(dim):
         field = jnp.asarray(position @ matrix.T)
         result = np.asarray(divergence(pairs, field, volume))
         assert np.abs(result[interior] - np.trace(matrix)).max() / np.trace(matrix) < 0.015
+
+
+@pytest.mark.parametrize("dim", [2, 3])
+def test_full_support_laplacian_weight_is_the_interior_row_sum(dim):
+    """The weight the deficit free surface tops rows up to is what an interior lattice particle has,
+    and a particle at the block's edge (half its support empty) falls short of it."""
+    position, pairs, volume, interior = setup(dim, 0.0)
+    row_sum = volume * np.asarray(jnp.sum(pairs.laplacian_weight, axis=1))
+    full = volume * lattice_laplacian_sum(Kernel(name="cubic", dim=dim), SPACING, 1.3 * SPACING)
+    np.testing.assert_allclose(row_sum[interior], full, rtol=1e-5)
+    corner = np.argmin(np.sum(position, axis=1))
+    assert row_sum[corner] < 0.5 * full

@@ -1,5 +1,7 @@
 """Physics validation of the ISPH step: still water, the 2D dam break against Martin & Moyce, a 3D dam break."""
 
+import functools
+
 import jax.numpy as jnp
 import numpy as np
 import pytest
@@ -11,9 +13,9 @@ from sphjax.scenes import dam_break, dimensionless_time, hydrostatic_tank
 RHO_G = 1000.0 * 9.81
 
 
-@pytest.fixture(scope="module")
-def still_water():
-    scene = hydrostatic_tank(spacing=0.025, depth=0.5, width=0.5)
+@functools.lru_cache(maxsize=None)
+def run_still_water(free_surface):
+    scene = hydrostatic_tank(spacing=0.025, depth=0.5, width=0.5, free_surface=free_surface)
     energy = []
 
     def record(state, _):
@@ -25,6 +27,21 @@ def still_water():
         scene.state, scene.params, scene.config, steps=5000, chunk=250, callback=record, progress=False
     )
     return scene, state, config, diagnostics, np.asarray(energy)
+
+
+@pytest.fixture(scope="module", params=["held", "deficit"])
+def still_water(request):
+    return run_still_water(request.param)
+
+
+@pytest.fixture(scope="module")
+def still_water_held():
+    return run_still_water("held")
+
+
+@pytest.fixture(scope="module")
+def still_water_deficit():
+    return run_still_water("deficit")
 
 
 def test_still_water_pressure_is_hydrostatic(still_water):
@@ -61,11 +78,12 @@ def test_still_water_stays_in_tank(still_water):
     assert not diagnostics["nonfinite"].any()
 
 
-def test_still_water_kinetic_energy_stays_bounded(still_water):
-    """The spurious motion saturates instead of growing: the energy of the last 1000 steps stays
-    below twice that of the first 1000, and stays below a tenth of the potential energy the water would
-    release by sinking 1 cm."""
-    scene, _, _, _, energy = still_water
+def test_still_water_kinetic_energy_stays_bounded(still_water_held):
+    """With the surface row held at p = 0 the spurious motion saturates instead of decaying (the
+    known limit, docs/sphjax.md), but does not grow: the energy of the last 1000 steps stays below
+    twice that of the first 1000, and below a tenth of the potential energy the water would release
+    by sinking 1 cm."""
+    scene, _, _, _, energy = still_water_held
     width = scene.description["width"]
     depth = scene.description["depth"]
     assert energy[-4:].max() < 2.0 * energy[:4].max()
@@ -73,9 +91,19 @@ def test_still_water_kinetic_energy_stays_bounded(still_water):
     assert energy.max() < 0.1 * one_centimetre_drop
 
 
-@pytest.fixture(scope="module")
-def dam_break_2d():
-    scene = dam_break(resolution=40)
+def test_still_water_kinetic_energy_decays(still_water_deficit):
+    """With the deficit free surface the water comes to rest: the mean kinetic energy of each
+    1000 steps is below that of the 1000 before, and that of the last is below a fifth of the
+    first's (the held surface's plateau fails both)."""
+    *_, energy = still_water_deficit
+    fifths = energy.reshape(5, -1).mean(axis=1)
+    assert np.all(np.diff(fifths) < 0)
+    assert fifths[-1] < 0.2 * fifths[0]
+
+
+@pytest.fixture(scope="module", params=["held", "deficit"])
+def dam_break_2d(request):
+    scene = dam_break(resolution=40, cfl=0.1, free_surface=request.param)
     a = scene.description["column"]
     history = [(0.0, 1.0)]
 
@@ -92,11 +120,13 @@ def dam_break_2d():
 
 
 def test_dam_break_front_against_martin_moyce(dam_break_2d):
+    """a/40 at CFL 0.1, both free-surface conditions: within 10 % RMS over 0.4 <= T <= 3, with and
+    without the +0.175 gate shift (at CFL 0.2 the unshifted front leads by 0.101 with the held surface)."""
     T, Z = dam_break_2d.T
     shifted = front_rms(T, Z, shift=0.175)
     unshifted = front_rms(T, Z, shift=0.0)
     assert shifted < 0.10
-    assert unshifted < 0.12
+    assert unshifted < 0.10
     assert np.all(np.diff(Z[T > 0.4]) >= -0.02)
 
 
