@@ -1,7 +1,7 @@
 """Asai et al.'s pre-analysis: calibrate the relaxation coefficient alpha on a still-water tank.
 
     python -m experiments.calibrate_alpha [--alphas A ...] [--spacing 0.025] [--duration 2.0] [--dim 2]
-                                          [--rtol R] [--json PATH]
+                                          [--rtol R] [--free-surface held|deficit] [--json PATH]
 
 Water of depth H = 0.5 m stands in an open tank (``sphjax.scenes.hydrostatic_tank``) and is run from
 rest for ``--duration`` seconds with each alpha. For each run the script reports
@@ -202,16 +202,24 @@ def main(argv=None):
     parser.add_argument("--duration", type=float, default=2.0, help="physical time run from rest (s)")
     parser.add_argument("--dim", type=int, default=2, choices=(2, 3))
     parser.add_argument("--rtol", type=float, help="PPE relative tolerance (default: the ISPHConfig default)")
+    parser.add_argument(
+        "--free-surface",
+        choices=sphjax.FREE_SURFACE_CONDITIONS,
+        default="held",
+        help="free-surface condition of the pressure solve (ISPHConfig.free_surface)",
+    )
     parser.add_argument("--json", help="write the table to this JSON file")
     args = parser.parse_args(argv)
 
-    overrides = {} if args.rtol is None else {"ppe_rtol": args.rtol}
+    overrides = {"free_surface": args.free_surface}
+    if args.rtol is not None:
+        overrides["ppe_rtol"] = args.rtol
     first = hydrostatic_tank(dim=args.dim, spacing=args.spacing, **overrides)
     print(
         f"still-water tank {args.dim}D: depth {first.description['depth']} m, width {first.description['width']} m, "
         f"spacing {args.spacing} m, {first.state.particles.capacity} particles "
         f"({first.description['fluid_particles']} fluid), dt {first.config.dt:.4g} s, {args.duration} s from rest, "
-        f"PPE rtol {first.config.ppe_rtol:g}"
+        f"PPE rtol {first.config.ppe_rtol:g}, free surface {args.free_surface}"
     )
     print("(wall times on 2 CPU cores shared with other jobs)")
     print(
@@ -261,6 +269,7 @@ def main(argv=None):
                     "spacing": args.spacing,
                     "duration": args.duration,
                     "ppe_rtol": first.config.ppe_rtol,
+                    "free_surface": args.free_surface,
                     "gravity": GRAVITY,
                     "density_limit": DENSITY_LIMIT,
                     "default_relaxation": default,

@@ -363,7 +363,7 @@ def make_step_with_pairs(config: ISPHConfig):
             & jnp.isfinite(pressure)
         ) | ~active
         speed = jnp.where(fluid, jnp.linalg.norm(jnp.where(fluid[:, None], new_velocity, 0.0), axis=1), 0.0)
-        interior = fluid & ~held
+        interior = fluid & ~held & ~surface
         max_speed = jnp.max(speed)
         diagnostics = StepDiagnostics(
             ppe_iterations=info.iterations,
