@@ -12,7 +12,7 @@ with the usual T + 0.175 gate shift, over 0.4 <= T <= 3 (the default 0.68 s reac
 
 Writes OUT/run.h5 (snapshots after every chunk unless --snapshot-interval; + run.xdmf for ParaView), OUT/snapshots.png (t = 0, 0.2, 0.4, 0.6 s, coloured by
 pressure, walls grey), OUT/front.png (Z against T with the data), prints a summary and with --json
-the metrics (keys in docs/parts/output-isph.md). ``stepping_time_s`` times the simulation after
+the metrics (keys in docs/output.md, "Particle runs"). ``stepping_time_s`` times the simulation after
 its first chunk, which carries the compilation (``first_chunk_time_s``; ``compile_time_s`` is that
 less the mean time of a chunk).
 """
@@ -283,6 +283,7 @@ def main(argv=None) -> dict:
         "dx": dx,
         "dt": config.dt,
         "relaxation": args.relaxation,
+        "free_surface": args.free_surface,
         "time": float(state.time),
         "steps": steps,
         "chunk": chunk,

@@ -8,7 +8,7 @@ Runs sphjax.scenes.hydrostatic_tank with sphjax.simulate (progress bar), writes 
 ``--snapshot-interval`` seconds (rounded to whole chunks) to OUT/run.h5 (+ run.xdmf for ParaView), a PNG of the final state
 (particles coloured by pressure and by the error against the hydrostatic pressure, and pressure
 against depth), prints a summary and with --json writes the metrics (keys in
-docs/parts/output-isph.md):
+docs/output.md, "Particle runs"):
 
 * pressure_rms_error: RMS of p - rho g (H - y) over fluid particles deeper than 3 spacings, / (rho g H);
 * density_deviation: mean and max |rho - rho0| / rho0 of the summation density of the final state over
@@ -252,6 +252,7 @@ def main(argv=None) -> dict:
             "depth": args.depth,
             "width": width,
             "relaxation": args.relaxation,
+            "free_surface": args.free_surface,
             "dt": config.dt,
             "time": float(state.time),
             "steps": steps,

@@ -1,6 +1,6 @@
 """HDF5 output of a particle run, with an XDMF sidecar so that ParaView opens the snapshots.
 
-One file per run (schema in docs/parts/output-isph.md)::
+One file per run (schema in docs/output.md, "Particle runs")::
 
     /                       attributes  format, format_version, config.<field>, params.<field>, scene
     /snapshots/NNNNNN       datasets    position (n x d), velocity (n x d), pressure (n), kind (n), index (n)

@@ -130,7 +130,7 @@ def _attributes(value) -> str:
 
 
 class GaugeFile:
-    """An HDF5 file of gauge series that grows chunk by chunk (schema in docs/parts/output-swe.md).
+    """An HDF5 file of gauge series that grows chunk by chunk (schema in docs/output.md, "Long-wave stage").
 
     Use as a context manager: ``append(times, records)`` after each chunk, ``finish(state, params)`` at the end.
     """
