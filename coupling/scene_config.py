@@ -29,6 +29,7 @@ from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
+from sphjax import FREE_SURFACE_CONDITIONS
 from swe.bathymetry import SyntheticCoast
 
 MISSING = dataclasses.MISSING
@@ -397,6 +398,7 @@ ISPH_OPTIONS = (
     "ppe_rtol",
     "ppe_max_iterations",
     "free_surface_threshold",
+    "free_surface",
     "cfl_limit",
 )
 PARAMS_OPTIONS = ("density", "viscosity", "relaxation")
@@ -429,6 +431,7 @@ class ParticleStageConfig:
     ppe_rtol: float = _field("number", 1e-3, low=0.0, high=1.0, open_low=True, open_high=True)
     ppe_max_iterations: int = _field("integer", 2000, low=1)
     free_surface_threshold: float = _field("number", 0.75, low=0.0, high=1.0, open_low=True, open_high=True)
+    free_surface: str = _field("choice", "held", choices=FREE_SURFACE_CONDITIONS)
     cfl_limit: float = _field("number", 0.25, low=0.0, high=1.0, open_low=True)
     density: float = _field("number", 1000.0, low=0.0, high=5000.0, open_low=True, unit="kg/m^3")
     viscosity: float = _field("number", 1.0e-6, low=0.0, high=1.0, unit="m^2/s")

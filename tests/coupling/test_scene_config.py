@@ -229,6 +229,7 @@ BAD_VALUES = [
     ("utatsu_seed_2d", "particles[0].outflow", 90.0, "must lie in (face, length]"),
     ("utatsu_seed_2d", "particles[0].height", 0.5, "at least 4 spacings"),
     ("utatsu_seed_2d", "particles[0].kernel", "gauss", "'cubic', 'wendland'"),
+    ("utatsu_seed_2d", "particles[0].free_surface", "flagged", "'held', 'deficit'"),
     ("utatsu_seed_2d", "particles[0].ppe_max_iterations", 1.5, "must be an integer"),
     ("utatsu_seed_2d", "particles[0].cfl", 0.3, "must not exceed cfl_limit"),
     ("utatsu_seed_2d", "particles[0].name", "Structure", "lower-case"),
