@@ -11,7 +11,8 @@ Each factor is varied alone:
   1.0 with ``cfl_limit`` raised to 0.5 and 1.0, and 1.5 with ``cfl_limit = 1`` (refused);
 * PPE relative tolerance: 1e-2, 1e-3 (the library default since a309c50), 1e-4, 1e-6;
 * relaxation coefficient alpha: 0, 0.01, 0.1, 1;
-* precision: float32, float64 (``jax.enable_x64``), and both again at PPE tolerance 1e-6.
+* precision: float32, float64 (``jax.enable_x64``), and both again at PPE tolerance 1e-6;
+* free-surface condition (``ISPHConfig.free_surface``): held, deficit.
 
 Each setting runs two scenes through ``sphjax.simulate``:
 
@@ -74,6 +75,7 @@ def settings(quick: bool) -> list[tuple[str, str, dict]]:
     out += [("alpha", f"{a:g}", {"alpha": a}) for a in (0.0, 0.01, 0.1, 1.0)]
     out += [("precision", p, {"precision": p}) for p in ("float32", "float64")]
     out += [("precision", f"{p}, rtol 1e-6", {"precision": p, "rtol": 1e-6}) for p in ("float32", "float64")]
+    out += [("free_surface", name, {"free_surface": name}) for name in sphjax.FREE_SURFACE_CONDITIONS]
     return out
 
 
@@ -83,8 +85,9 @@ def _key(values: dict) -> tuple:
 
 def _scene_kwargs(values: dict) -> dict:
     kwargs = {"cfl": values["cfl"], "relaxation": values["alpha"], "ppe_rtol": values["rtol"]}
-    if "cfl_limit" in values:
-        kwargs["cfl_limit"] = values["cfl_limit"]
+    for name in ("cfl_limit", "free_surface"):
+        if name in values:
+            kwargs[name] = values[name]
     return kwargs
 
 
@@ -208,7 +211,7 @@ def _tag(row: dict) -> str:
 
 def plot(rows: list[dict], path: str) -> None:
     """Error against wall time: front RMS (filled: T + 0.175, hollow: unshifted) and tank pressure error."""
-    markers = {"spacing": "o", "cfl": "s", "rtol": "^", "alpha": "D", "precision": "v"}
+    markers = {"spacing": "o", "cfl": "s", "rtol": "^", "alpha": "D", "precision": "v", "free_surface": "P"}
     fig, axes = plt.subplots(1, 2, figsize=(12, 5))
     for k, (factor, marker) in enumerate(markers.items()):
         colour = f"C{k}"
@@ -264,7 +267,8 @@ def main(argv=None):
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--quick", action="store_true", help="spacing a/10 to a/40 only")
     parser.add_argument(
-        "--factors", nargs="+", choices=("spacing", "cfl", "rtol", "alpha", "precision"), help="run only these factors"
+        "--factors", nargs="+", choices=("spacing", "cfl", "rtol", "alpha", "precision", "free_surface"),
+        help="run only these factors",
     )
     parser.add_argument("--json", default="output/isph_tradeoff.json")
     parser.add_argument("--plot", default="output/isph_tradeoff.png")
