@@ -226,17 +226,24 @@ class _Axis:
     def join(self, first, interior, last):
         return jnp.concatenate([first, interior, last], axis=self.axis)
 
-    def differences(self, array):
-        """The differences to the next and from the previous slice along this axis, zero beyond the ends."""
+    def inner_differences(self, array, inner: "_Axis"):
+        """The differences to the next and from the previous slice along this axis, zero beyond the ends, on
+        the inner slices along the other axis ``inner`` of a 2D ``array``."""
         if self.axis == array.ndim - 1:
-            # XLA on CPU does not vectorize a padding along the contiguous axis inside a fused loop; repeating
-            # the end slices into a buffer of its own and differencing slices of it keeps the loops vectorized.
-            width = [(0, 0)] * array.ndim
-            width[self.axis] = (1, 1)
-            padded = jnp.pad(array, width, mode="edge")
-            middle = self.inner(padded)
-            return self.part(padded, 2, 0) - middle, middle - self.part(padded, 0, -2)
-        step = self.high(array) - self.low(array)
+            # Shifted slices of the flattened array: the neighbours along a row are one element away, every load
+            # is a plain contiguous slice (XLA on CPU vectorizes these, not a padding along the contiguous axis),
+            # and the two wrapped-around end columns are masked.
+            rows, columns = array.shape
+            flat = array.reshape(-1)
+            low, high = columns, (rows - 1) * columns
+            middle = flat[low:high].reshape(rows - 2, columns)
+            following = flat[low + 1 : high + 1].reshape(rows - 2, columns)
+            preceding = flat[low - 1 : high - 1].reshape(rows - 2, columns)
+            column = jax.lax.broadcasted_iota(jnp.int32, middle.shape, 1)
+            to_next = jnp.where(column == columns - 1, 0.0, following - middle)
+            from_previous = jnp.where(column == 0, 0.0, middle - preceding)
+            return to_next, from_previous
+        step = inner.inner(self.high(array) - self.low(array))
         after, before = [(0, 0)] * array.ndim, [(0, 0)] * array.ndim
         after[self.axis], before[self.axis] = (0, 1), (1, 0)
         return jnp.pad(step, after), jnp.pad(step, before)
@@ -287,7 +294,7 @@ def _advection(velocity, flux, across_flux, mean_depth, spacing, across_spacing,
     result = jnp.where(inner * inner > upstream * upstream, energy, change / (spacing * mean_depth))
     if across is not None:
         across_discharge = 0.5 * (along.low(across_flux) + along.high(across_flux))
-        to_next, from_previous = (along.inner(difference) for difference in across.differences(velocity))
+        to_next, from_previous = across.inner_differences(velocity, along)
         cross = (
             jnp.minimum(across.high(across_discharge), 0.0) * to_next
             + jnp.maximum(across.low(across_discharge), 0.0) * from_previous
