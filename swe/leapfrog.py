@@ -356,8 +356,9 @@ def _limit_outflow(config, total, flux_x, flux_y, two_dimensional):
     if two_dimensional:
         outflow = outflow + dt * (jnp.maximum(flux_y[1:, :], 0.0) - jnp.minimum(flux_y[:-1, :], 0.0)) / grid.dy
     available = jnp.maximum(total, 0.0)
-    excess = outflow > available
-    factor = jnp.where(excess, available / jnp.where(excess, outflow, 1.0), 1.0)
+    # One expression of the two sums, so that the factor is computed once and its consumers read it alone; a
+    # cell with no outflow has no outgoing flux to scale.
+    factor = jnp.minimum(available / jnp.maximum(outflow, jnp.finfo(outflow.dtype).tiny), 1.0)
 
     def beside(width):
         return jnp.pad(factor, width, constant_values=1.0)
