@@ -255,8 +255,9 @@ def _interior_face_depth(config, eta, depth, inner_velocity, along: _Axis):
     low, high = along.low(depth), along.high(depth)
     if config.nonlinear:
         eta_low, eta_high = along.low(eta), along.high(eta)
-        level = jnp.where(
-            inner_velocity > 0, eta_low, jnp.where(inner_velocity < 0, eta_high, jnp.maximum(eta_low, eta_high))
+        # The upwind level, the higher of the two at rest.
+        level = jnp.maximum(
+            jnp.where(inner_velocity < 0, -jnp.inf, eta_low), jnp.where(inner_velocity > 0, -jnp.inf, eta_high)
         )
         return jnp.maximum(level + jnp.minimum(low, high), 0.0)
     dmin = config.minimum_depth
