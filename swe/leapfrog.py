@@ -357,9 +357,11 @@ def _limit_outflow(config, total, flux_x, flux_y, two_dimensional):
     if two_dimensional:
         outflow = outflow + dt * (jnp.maximum(flux_y[1:, :], 0.0) - jnp.minimum(flux_y[:-1, :], 0.0)) / grid.dy
     available = jnp.maximum(total, 0.0)
-    # One expression of the two sums, so that the factor is computed once and its consumers read it alone; a
-    # cell with no outflow has no outgoing flux to scale.
-    factor = jnp.minimum(available / jnp.maximum(outflow, jnp.finfo(outflow.dtype).tiny), 1.0)
+    excess = outflow > available
+    # Where nothing drains too much the ratio is exactly 1 (or 0 in an empty cell that sends nothing), so the
+    # factor is a function of the ratio alone and the flux updates read it alone; no denominator is zero.
+    ratio = available / jnp.where(excess, outflow, jnp.where(available > 0, available, 1.0))
+    factor = jnp.minimum(ratio, 1.0)
 
     def beside(width):
         return jnp.pad(factor, width, constant_values=1.0)
