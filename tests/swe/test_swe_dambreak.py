@@ -61,8 +61,8 @@ def test_dam_break_front_speed(runs):
 
 def test_dam_break_profile_and_first_order_convergence(runs):
     """The depth profile approaches Ritter's: L1 error below 1.5 % of h0 L0 on 1600 cells and a fitted
-    log-log slope of the L1 error against dx of at least 0.75 (first order, lowered only by the kinks at the
-    rarefaction head and the dry front)."""
+    log-log slope of the L1 error against dx of at least 0.75 (first order up to a logarithm: the fan spreads from
+    one point; the measured slopes are in docs/accuracy.md)."""
     spacings, errors = [], []
     for cells, (x, depth, time, _, _) in sorted(runs.items()):
         dx = LENGTH / cells
