@@ -34,7 +34,7 @@ import numpy as np
 from jaxtyping import Array, Float
 
 from coupling.interface import InflowSeries
-from swe import Gauges, Grid, SWEConfig, SWEParams, SWEState, interpolate, make_step, sample, simulate
+from swe import Gauges, Grid, SWEConfig, SWEParams, SWEState, interpolate, loop_params, make_step, sample, simulate
 from swe.scenes import UTATSU_FAULT, BayScene, bay_scene, fault_state
 
 __all__ = [
@@ -228,6 +228,7 @@ def _line_volume(config: SWEConfig, params: SWEParams, state: SWEState, gauges: 
     normal_x, normal_y = (float(c) for c in face_geometry(gauges, "line").normal)
     x_faces, y_faces = _face_grids(config.grid)
     step = make_step(config)
+    params = loop_params(config, params)
 
     def advance(carry, weight):
         current, volume = carry

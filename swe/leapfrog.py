@@ -376,12 +376,24 @@ def _limit_outflow(config, total, flux_x, flux_y, two_dimensional):
 X_AXIS, Y_AXIS = _Axis(1), _Axis(0)
 
 
+def loop_params(config: SWEConfig, params: SWEParams) -> SWEParams:
+    """``params`` as a time loop over :func:`make_step` should carry them, with the same results: on a transect
+    a scalar Manning n becomes one value per cell. Read as a scalar inside the loop, it keeps XLA on the CPU from
+    vectorizing the transect's momentum update (3× slower at 1e6 cells); call this before the loop, in the same
+    jitted function or outside it."""
+    if config.grid.is_transect and jnp.ndim(params.manning) == 0:
+        manning = jnp.broadcast_to(jnp.asarray(params.manning), jnp.shape(params.depth))
+        return SWEParams(depth=params.depth, manning=manning)
+    return params
+
+
 def make_step(config: SWEConfig) -> Callable[[SWEState, SWEParams], SWEState]:
     """A pure function ``step(state, params) -> state`` advancing the fields by ``config.time_step``.
 
     Velocities and fluxes go from the half step before ``state.time`` to the one after, then the elevation from
     ``state.time`` to ``state.time + dt``. The grid's structure (transect or plane, linear or not, friction,
-    sponges) is fixed here, so only what the scene needs is built.
+    sponges) is fixed here, so only what the scene needs is built. A time loop of one's own should step with
+    :func:`loop_params` of the params, as :func:`swe.simulate` does.
     """
     grid, boundaries = config.grid, config.boundaries
     two_dimensional = not grid.is_transect

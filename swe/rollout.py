@@ -10,7 +10,7 @@ import numpy as np
 from tqdm.auto import tqdm
 
 from swe.gauges import GaugeFile, GaugeRecord, Gauges, sample
-from swe.leapfrog import SWEConfig, SWEParams, SWEState, check_inputs, make_step
+from swe.leapfrog import SWEConfig, SWEParams, SWEState, check_inputs, loop_params, make_step
 
 NO_GAUGES = Gauges()
 
@@ -38,6 +38,7 @@ def simulate(
     if steps % gauges.cadence:
         raise ValueError(f"steps = {steps} must be a multiple of Gauges.cadence = {gauges.cadence}")
     step = make_step(config)
+    params = loop_params(config, params)
 
     def block(current, _):
         current = jax.lax.fori_loop(0, gauges.cadence, lambda _, s: step(s, params), current)
@@ -157,6 +158,8 @@ def run(
 
     @jax.jit(static_argnums=2)
     def advance(current, params, count):
+        params = loop_params(config, params)
+
         def block(carry, _):
             current, healthy = carry
             current = jax.lax.fori_loop(0, gauges.cadence, lambda _, s: step(s, params), current)
