@@ -29,13 +29,11 @@ def test_loop_params_spreads_the_scalar_only_on_a_transect():
 
 
 def test_same_fields_with_scalar_and_spread_manning():
-    """200 steps of the bare step with the scalar n and with the spread one give the same fields."""
+    """200 steps of the bare step in a loop, with the scalar n and with the spread one, give the same fields."""
     config, params, state = _beach(jnp.float32)
-    step = jax.jit(make_step(config))
-    spread = loop_params(config, params)
-    scalar_state, spread_state = state, state
-    for _ in range(200):
-        scalar_state, spread_state = step(scalar_state, params), step(spread_state, spread)
+    step = make_step(config)
+    advance = jax.jit(lambda current, p: jax.lax.fori_loop(0, 200, lambda _, s: step(s, p), current))
+    scalar_state, spread_state = advance(state, params), advance(state, loop_params(config, params))
     assert float(jnp.abs(scalar_state.velocity_x).max()) > 0.05
     for field in ("elevation", "velocity_x", "flux_x", "maximum_elevation"):
         np.testing.assert_allclose(
