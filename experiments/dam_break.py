@@ -6,7 +6,7 @@
 
 A column a = 1 m wide and 2a high (3D: a/2 across) collapses in a closed tank 4a long
 (sphjax.scenes.dam_break); ``--resolution`` is a / dx (default 40 in 2D, 10 in 3D). The front is
-measured after every chunk of steps (about every 0.015 s) with experiments.martin_moyce.surge_front,
+measured after every chunk of steps (about every 0.015 s) with sphjax.martin_moyce.surge_front,
 as T = t sqrt(2 g / a) and Z = x / a, and compared with Martin & Moyce by front_rms, without and
 with the usual T + 0.175 gate shift, over 0.4 <= T <= 3 (the default 0.68 s reaches T = 3.0).
 
@@ -36,7 +36,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt
 
 import sphjax
-from experiments import martin_moyce
+from sphjax import martin_moyce
 from sphjax import scenes
 from sphjax.io import RunWriter
 

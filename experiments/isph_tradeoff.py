@@ -17,7 +17,7 @@ Each factor is varied alone:
 Each setting runs two scenes through ``sphjax.simulate``:
 
 * the 2D dam break (``sphjax.scenes.dam_break``, column a = 1 m × 2a) to t = 0.68 s (T = t√(2g/a) ≈ 3),
-  its surge front sampled every 0.01 s with ``experiments.martin_moyce.surge_front`` and compared with
+  its surge front sampled every 0.01 s with ``sphjax.martin_moyce.surge_front`` and compared with
   Martin & Moyce: relative RMS over 0.4 ≤ T ≤ 3, unshifted and with simulated T shifted by +0.175;
 * the still-water tank (``sphjax.scenes.hydrostatic_tank``, depth 0.5 m, spacing 0.5 m / resolution,
   i.e. the same number of particles across the tank's depth as across the column's width) for 1 s:
@@ -50,7 +50,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt
 
 import sphjax
-from experiments import martin_moyce
+from sphjax import martin_moyce
 from experiments.calibrate_alpha import guarded_simulate, run_tank, solver_statistics, stepping_seconds
 from sphjax.scenes import dam_break, hydrostatic_tank
 

@@ -6,7 +6,7 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from experiments.martin_moyce import front_rms, surge_front
+from sphjax.martin_moyce import front_rms, surge_front
 from sphjax import build_neighbor_list, make_pairs, simulate, summation_density
 from sphjax.scenes import dam_break, dimensionless_time, hydrostatic_tank
 

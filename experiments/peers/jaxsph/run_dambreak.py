@@ -1,4 +1,4 @@
-"""Peer benchmark: jax-sph 0.1.0 WCSPH on the project's 2D dam break (shared/data/peer_dambreak.md).
+"""Peer benchmark: jax-sph 0.1.0 WCSPH on the project's 2D dam break (docs/benchmarks.md).
 
 Run inside jax-sph's own environment (see install.sh / run.sh), never the project venv:
 
@@ -16,7 +16,7 @@ artificial speed of sound c = 10 u_ref, u_ref = sqrt(2 g 2a), and dt from jax-sp
 
 The stepping loop mirrors jax-sph's ``simulate`` (one jitted ``si_euler`` step, a neighbour-list
 reallocation and redo on overflow), so that its cost is what a jax-sph user pays, while recording
-the surge front at a fixed cadence with experiments/martin_moyce.py (NumPy only, loaded by path).
+the surge front at a fixed cadence with sphjax/martin_moyce.py (NumPy only, loaded by path).
 """
 
 from __future__ import annotations
@@ -39,7 +39,7 @@ ROOT = Path(__file__).resolve().parents[3]
 
 
 def _load_martin_moyce():
-    path = ROOT / "experiments" / "martin_moyce.py"
+    path = ROOT / "sphjax" / "martin_moyce.py"
     spec = importlib.util.spec_from_file_location("martin_moyce", path)
     mod = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(mod)

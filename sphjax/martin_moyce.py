@@ -2,7 +2,7 @@
 
 NumPy only (no JAX), so that a peer code's separate environment can load this file by path.
 
-Conventions (the peer benchmark's, ../shared/data/peer_dambreak.md):
+Conventions (those of the peer benchmark in docs/benchmarks.md):
 
 * column of width ``a`` and height ``2a`` at the left of the tank, floor at ``y = 0``;
 * dimensionless time ``T = t * sqrt(2 g / a)`` and front position ``Z = x / a`` with ``x`` measured
@@ -44,8 +44,8 @@ T_RANGE = (0.4, 3.0)
 
 
 def default_csv_path() -> Path:
-    """Where the data lie: ``shared/data/martin_moyce_1952_n2.csv`` beside the repository root."""
-    return Path(__file__).resolve().parents[2] / "shared" / "data" / "martin_moyce_1952_n2.csv"
+    """Where the data lie: ``sphjax/data/martin_moyce_1952_n2.csv``, shipped with the package."""
+    return Path(__file__).resolve().parent / "data" / "martin_moyce_1952_n2.csv"
 
 
 def load_martin_moyce(path: str | Path | None = None) -> tuple[np.ndarray, np.ndarray]:
@@ -58,8 +58,7 @@ def load_martin_moyce(path: str | Path | None = None) -> tuple[np.ndarray, np.nd
     if not p.is_file():
         raise FileNotFoundError(
             f"Martin & Moyce data not found at {p}; expected the CSV "
-            "shared/data/martin_moyce_1952_n2.csv beside the repository root "
-            "(or pass its path explicitly)"
+            "sphjax/data/martin_moyce_1952_n2.csv of the package (or pass its path explicitly)"
         )
     rows = [ln.strip() for ln in p.read_text().splitlines()]
     rows = [ln for ln in rows if ln and not ln.startswith("#")]
@@ -115,7 +114,7 @@ def front_rms(T_sim, Z_sim, shift: float = 0.0, t_range=T_RANGE, data=None) -> f
     front at ``T_k - shift`` is compared with the measured one at ``T_k``. A positive shift therefore
     lowers the figure of a simulation whose front runs ahead of the experiment.
 
-    Why this definition: the peer table (shared/data/peer_dambreak.md) quotes 0.118-0.129
+    Why this definition: the peer table (docs/benchmarks.md) quotes 0.118-0.129
     unshifted and 0.035-0.043 with T + 0.175 for codes running about 12 % ahead. The relative
     RMS with the shift applied this way is the reading that lands on those figures: a front
     uniformly 12 % ahead (capped at the far wall, Z = 4) scores 0.118 / 0.040, and the jax-sph run of

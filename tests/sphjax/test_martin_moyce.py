@@ -1,9 +1,9 @@
-"""Tests of the Martin & Moyce loader and the surge-front metrics (experiments/martin_moyce.py)."""
+"""Tests of the Martin & Moyce loader and the surge-front metrics (sphjax/martin_moyce.py)."""
 
 import numpy as np
 import pytest
 
-from experiments import martin_moyce as mm
+from sphjax import martin_moyce as mm
 
 
 @pytest.fixture(scope="module")
