@@ -1,14 +1,13 @@
 """Building a particle stage of the chain from its scene config: bed, water, inflow buffer, bridge.
 
-Frame (2D vertical slice): x along the flow, landward +x, from the inflow face at ``stage.face``
-(the buffer sits upstream of it; without an inflow a wall) to the outflow at ``stage.end``
-(without one, a wall at ``stage.length``); z up from the stage's datum. The bed is the stage's
-profile (``stage.bed_height``) made of three lattice layers of wall particles; water given as
-blocks, or as a coarser stage's profile, fills the lattice above the bed. With a deck, the pier
-stands on the bed under ``deck.x`` and the deck rests on bearing pads under its girders; it
-touches pier, pads, shear keys and the ground (a plane at the bed height under the deck) by Hertz
-contact. What the water sees of the pier is chosen by ``pier`` (see :func:`build_stage`). All
-particles sit on one lattice whose cells start at x = z = 0, so blocks and walls fit together
+One builder, :func:`build_stage`, for the 2D vertical slice (x along the flow, z up;
+:mod:`coupling.stage2d`) and the 3D channel (x, y across, z; :mod:`coupling.stage3d`). The
+dimension's geometry module lays out what differs: walls, inflow buffer, the series at the face,
+pier, bearings and deck, the fluid config's box (a :class:`_Geometry`). The rest is shared: the
+water blocks (or a coarser stage's profile) filling the lattice above the bed clear of walls and
+deck, the velocity scale, the particle pool sized for the water the series brings in, the
+particles, the inflow and ISPH configs, and the deck as a rigid body (:func:`finish_stage`). All
+particles sit on one lattice whose cells start at 0 on every axis, so blocks and walls fit together
 (the deck's girder bottoms are put on a lattice line, :func:`on_lattice`).
 """
 
@@ -18,14 +17,12 @@ import dataclasses
 import math
 from dataclasses import dataclass
 
-import jax
-import jax.numpy as jnp
 import numpy as np
 from scipy.spatial import cKDTree
 
 from sphjax import BODY, ISPHConfig, default_params, initial_state, make_particles, make_step
 
-from .bridge import BridgeSpan, deck_section, pier_section
+from .bridge import BridgeSpan
 from .fluid import CoupledConfig, CoupledParams, CoupledState, check_coupled, make_coupled_step
 from .interface import InflowConfig, InflowParams, InflowSeries, make_inflow_step
 from .rigid import RigidConfig, make_bodies, mass_properties, rigid_params
@@ -97,18 +94,6 @@ def _bed(stage: ParticleStageConfig, x):
     return np.interp(x, *zip(*(stage.bed or ((0.0, 0.0),))))
 
 
-def _bearings(span: BridgeSpan, spacing: float) -> np.ndarray:
-    """Bearing pads: under each of the deck's lowest particles (the girder bottoms) two pad
-    particles a quarter spacing to either side, low enough that it rests in the groove between
-    them touching both. (A particle resting on one particle straight below it is in unstable
-    equilibrium: the least sideways push would slide the deck off its bearings.)"""
-    deck = deck_section(span, spacing)
-    bottom = deck[deck[:, 1] < deck[:, 1].min() + 0.5 * spacing]
-    drop = math.sqrt(1.0 - 1.0 / 16.0) * spacing
-    pads = [bottom + np.array([side * 0.25 * spacing, -drop]) for side in (-1.0, 1.0)]
-    return np.concatenate(pads)
-
-
 def on_lattice(span: BridgeSpan, spacing: float) -> BridgeSpan:
     """The span with its girder bottoms moved to the nearest lattice line (at most half a spacing),
     so that the deck's lattice and the pier's (cells from the ground) are one lattice: shear keys
@@ -123,6 +108,46 @@ def _snap(value: float, spacing: float) -> float:
     return round(value / spacing) * spacing
 
 
+@dataclass(frozen=True)
+class _Geometry:
+    """What a dimension's geometry hands the shared assembly of :func:`build_stage` (points (n, dim), m).
+
+    ``walls`` are the fixed particles the water sees, ``body`` the deck's particles, ``contact`` the fixed
+    particles the deck may touch, ``clear`` further points the water keeps a spacing from; ``buffer`` is the
+    inflow buffer (no rows without a series). ``surface`` and ``speed`` hold the series at the shared sample
+    times, each column standing for ``across`` m of face (1 in a slice); ``top`` is the buffer's top,
+    ``low`` the lattice's lowest wall row, ``domain_lo`` / ``domain_hi`` the fluid config's box."""
+
+    walls: np.ndarray
+    body: np.ndarray
+    contact: np.ndarray
+    clear: np.ndarray
+    buffer: np.ndarray
+    surface: np.ndarray
+    speed: np.ndarray
+    across: float
+    face_bed: float
+    top: float
+    low: float
+    domain_lo: tuple[float, ...]
+    domain_hi: tuple[float, ...]
+    span: BridgeSpan | None = None
+    deck_x: float | None = None
+    ground: float | None = None
+    transverse: tuple[float, float] | None = None
+
+
+@dataclass(frozen=True)
+class _Block:
+    """A box of water at t = 0, ``lo`` to ``hi`` (m, already clipped to the stage), moving at ``speed``
+    (m/s) along +x; ``height`` (m) is its water column for the velocity scale."""
+
+    lo: tuple[float, ...]
+    hi: tuple[float, ...]
+    speed: float
+    height: float
+
+
 def build_stage(
     stage: ParticleStageConfig,
     series: InflowSeries | None,
@@ -132,132 +157,165 @@ def build_stage(
     profile: WaterProfile | None = None,
     deck: DeckConfig | None = None,
     pier: str = "support",
+    wall_top: float | None = None,
     dtype=None,
 ) -> Stage:
-    """Build a 2D particle stage fed through its face by ``series`` for ``duration`` s; with no
-    series the face is a wall (a closed tank when the stage has no outflow either).
+    """Build a particle stage, a 2D slice or (``stage.width`` given) a 3D channel, fed through its
+    face by ``series`` for ``duration`` s; with no series the face is a wall (a closed tank when the
+    stage has no outflow either; 2D only).
 
-    ``water`` adds moving water bodies (the seed's reservoir) to the stage's ``initial_water``
-    (at rest); a ``profile`` (a coarser stage's water at this stage's start) takes the place of
-    ``initial_water``. The particle pool is sized for the water ``series`` brings in over ``duration``.
+    ``water`` adds moving water bodies (the seed's reservoir; in 3D across the whole width) to the
+    stage's ``initial_water`` (at rest); a ``profile`` (a coarser stage's water at this stage's start,
+    2D only) takes the place of ``initial_water``. The particle pool is sized for the water ``series``
+    brings in over ``duration`` (integrated across the width in 3D).
 
-    ``pier`` says what the water sees of the pier in the slice. The real pier is a few metres
-    of a 30 m span, so most of the water passes beside it, where a pier in a 2D slice would be a
-    dam across the whole flow: with ``"support"`` (the default) cap, bearings and shear keys hold
-    the deck by contact but the water passes through them; ``"cap"`` makes them walls to the
-    water too; ``"full"`` adds the column down to the bed.
+    ``pier`` (2D only) says what the water sees of the pier in the slice. The real pier is a few
+    metres of a 30 m span, so most of the water passes beside it, where a pier in a 2D slice would be
+    a dam across the whole flow: with ``"support"`` (the default) cap, bearings and shear keys hold
+    the deck by contact but the water passes through them; ``"cap"`` makes them walls to the water
+    too; ``"full"`` adds the column down to the bed. In 3D the piers are walls down to the bed and
+    ``wall_top`` (m) sets the side walls' top (:mod:`coupling.stage3d`).
     """
     if pier not in PIER_MODES:
         raise ValueError(f"pier: must be one of {', '.join(PIER_MODES)}, got {pier!r}")
-    if stage.dim != 2:
-        raise ValueError(f"particles.width: build_stage makes 2D stages; got a 3D stage (width {stage.width})")
-    dx = stage.spacing
-    face, end = stage.face, stage.end
-    x_lo = face - (BUFFER_LAYERS * dx if series is not None else 0.0)
-    x_hi = end + (4 * dx if stage.outflow is not None else 0.0)
-    xs = lattice_points([x_lo - WALL_LAYERS * dx], [x_hi], dx)[:, 0]
-    bed_z = _bed(stage, xs)
-    low = math.floor((bed_z.min() - WALL_LAYERS * dx) / dx) * dx
-    column = lattice_points([x_lo - WALL_LAYERS * dx, low], [x_hi, bed_z.max()], dx)
-    depth_below = _bed(stage, column[:, 0]) - column[:, 1]
-    bed = column[(depth_below > 0) & (depth_below <= WALL_LAYERS * dx + 1e-9)]
+    from . import stage2d, stage3d  # the geometries, built on this module's helpers
 
     times = np.linspace(0.0, duration, 512)
-    face_bed = float(_bed(stage, face))
-    if series is None:
-        surface, speed = np.full(1, face_bed), np.zeros(1)
-        buffer = np.zeros((0, 2))
-        bed = np.concatenate([bed, lattice_points([x_lo - WALL_LAYERS * dx, low], [x_lo, stage.height], dx)])
+    if stage.dim == 2:
+        if wall_top is not None:
+            raise ValueError(f"wall_top: only in 3D (the channel's side walls), got {wall_top}")
+        geometry = stage2d.slice_geometry(stage, series, times, deck, pier)
     else:
-        surface, speed = (np.asarray(v)[:, 0] for v in jax.vmap(series.at)(jnp.asarray(times)))
-        buffer = lattice_points([x_lo, face_bed], [face, math.ceil((max(float(surface.max()), face_bed + dx) + dx) / dx) * dx], dx)
-        buffer = buffer[buffer[:, 1] > _bed(stage, buffer[:, 0])]
-    top = math.ceil((max(float(surface.max()), face_bed + dx) + dx) / dx) * dx
-    if stage.outflow is None:
-        bed = np.concatenate([bed, lattice_points([x_hi, low], [x_hi + WALL_LAYERS * dx, stage.height], dx)])
+        if series is None:
+            raise ValueError("series: a 3D stage is fed through its face; got no series")
+        if profile is not None:
+            raise ValueError("profile: only in 2D; a 3D stage starts from its blocks of water")
+        if pier != "support":
+            raise ValueError(f"pier: only in 2D (in 3D the piers are walls down to the bed), got {pier!r}")
+        geometry = stage3d.channel_geometry(stage, series, times, deck, wall_top)
+    blocks = _blocks(stage, water, initial=profile is None)
+    fluid, fluid_velocity = _fill(stage, geometry, blocks, profile)
+    scale = _velocity_scale(stage, geometry, blocks)
+    pool = 0 if series is None else _pool_size(stage, geometry, times)
+    return _assemble(stage, geometry, series, fluid, fluid_velocity, pool, scale, deck=deck, dtype=dtype)
 
-    structure = np.zeros((0, 2))
-    body = np.zeros((0, 2))
-    span = ground = deck_x = None
-    if deck is not None:
-        span = on_lattice(deck.geometry if isinstance(deck.geometry, BridgeSpan) else BridgeSpan.from_dict(deck.geometry_values()), dx)
-        deck_x = _snap(deck.x, dx)
-        ground = _snap(float(_bed(stage, deck_x)), dx)
-        shift = np.array([deck_x, ground])
-        pier_particles = pier_section(span, dx, WALL_LAYERS)
-        if pier != "full":
-            cap_top = math.floor(span.pier_top_height / dx + 1e-9) * dx
-            cap = lattice_points(
-                [-0.5 * span.pier_cap_width, cap_top - span.pier_cap_depth], [0.5 * span.pier_cap_width, cap_top], dx
-            )
-            pier_particles = np.concatenate([cap, pier_particles[pier_particles[:, 1] > cap_top]])
-        structure = np.concatenate([pier_particles, _bearings(span, dx)]) + shift
-        body = deck_section(span, dx) + shift
 
-    blocks = list(water)
-    if stage.initial_water is not None and profile is None:
-        blocks.append(WaterBody(x=tuple(stage.initial_water.x), z=tuple(stage.initial_water.z)))
-    fluid, fluid_velocity = [np.zeros((0, 2))], [np.zeros((0, 2))]
-    taken = np.concatenate([bed, body] + ([structure] if pier != "support" else []))
+def _bed_rows(stage: ParticleStageConfig, x_lo: float, x_hi: float) -> tuple[float, float]:
+    """Over the lattice columns from ``x_lo`` (less the walls) to ``x_hi``: z (m) of the lattice row
+    three wall layers under the bed's lowest point, and the bed's highest point."""
+    dx = stage.spacing
+    bed_z = _bed(stage, lattice_points([x_lo - WALL_LAYERS * dx], [x_hi], dx)[:, 0])
+    return math.floor((bed_z.min() - WALL_LAYERS * dx) / dx) * dx, float(bed_z.max())
+
+
+def _deck_place(stage: ParticleStageConfig, deck: DeckConfig) -> tuple[BridgeSpan, float, float]:
+    """The deck's span on the stage's lattice (:func:`on_lattice`), its centre's x and the ground
+    height under it, both snapped to the lattice (m)."""
+    dx = stage.spacing
+    geometry = deck.geometry if isinstance(deck.geometry, BridgeSpan) else BridgeSpan.from_dict(deck.geometry_values())
+    span = on_lattice(geometry, dx)
+    deck_x = _snap(deck.x, dx)
+    return span, deck_x, _snap(float(_bed(stage, deck_x)), dx)
+
+
+def _blocks(stage: ParticleStageConfig, water, *, initial: bool) -> list[_Block]:
+    """The moving ``water`` bodies and (with ``initial``) the stage's ``initial_water`` at rest, as boxes
+    clipped to face–outflow along x (and the channel's width in 3D)."""
+    face, end = stage.face, stage.end
+    boxes = [(b.x, None, b.z, b.speed) for b in water]
+    if stage.initial_water is not None and initial:
+        boxes.append((stage.initial_water.x, stage.initial_water.y, stage.initial_water.z, 0.0))
+    blocks = []
+    for (x0, x1), y, (z0, z1), speed in boxes:
+        if stage.dim == 2:
+            lo, hi = (max(x0, face), z0), (min(x1, end), z1)
+        else:
+            y_lo, y_hi = y or (0.0, stage.width)
+            lo, hi = (max(x0, face), max(y_lo, 0.0), z0), (min(x1, end), min(y_hi, stage.width), z1)
+        blocks.append(_Block(lo=lo, hi=hi, speed=speed, height=z1 - z0))
+    return blocks
+
+
+def _fill(stage: ParticleStageConfig, geometry: _Geometry, blocks, profile: WaterProfile | None):
+    """Fluid positions and velocities: the lattice points of each block, then of ``profile``'s water,
+    above the bed and (almost) a spacing clear of walls, deck, ``geometry.clear`` and the water before."""
+    dx, dim = stage.spacing, stage.dim
+    fluid, velocities = [np.zeros((0, dim))], [np.zeros((0, dim))]
+    taken = np.concatenate([geometry.walls, geometry.body, geometry.clear])
 
     def add(points, velocity):
         nonlocal taken
         velocity = np.broadcast_to(velocity, points.shape)
-        keep = points[:, 1] > _bed(stage, points[:, 0])
+        keep = points[:, -1] > _bed(stage, points[:, 0])
         if keep.any() and len(taken):
             distance, _ = cKDTree(taken).query(points[keep], distance_upper_bound=dx)
-            clear = distance > 0.99 * dx
-            keep[np.flatnonzero(keep)[~clear]] = False
+            keep[np.flatnonzero(keep)[distance <= 0.99 * dx]] = False
         fluid.append(points[keep])
-        fluid_velocity.append(velocity[keep])
+        velocities.append(velocity[keep])
         taken = np.concatenate([taken, points[keep]])
 
     for block in blocks:
-        add(lattice_points([max(block.x[0], face), block.z[0]], [min(block.x[1], end), block.z[1]], dx), np.array([block.speed, 0.0]))
+        add(lattice_points(block.lo, block.hi, dx), np.array([block.speed] + [0.0] * (dim - 1)))
     if profile is not None:
-        points = lattice_points([face, low], [end, float(np.max(profile.surface))], dx)
+        points = lattice_points([stage.face, geometry.low], [stage.end, float(np.max(profile.surface))], dx)
         points = points[points[:, 1] < np.interp(points[:, 0], profile.x, profile.surface)]
         speed_at = np.interp(points[:, 0], profile.x, profile.velocity)
         add(points, np.stack([speed_at, np.zeros_like(speed_at)], axis=1))
-    fluid, fluid_velocity = np.concatenate(fluid), np.concatenate(fluid_velocity)
+    return np.concatenate(fluid), np.concatenate(velocities)
 
-    entering = float(np.sum(np.maximum(surface - face_bed, 0.0) * np.maximum(speed, 0.0)) * (times[1] - times[0]))
-    pool = 0 if series is None else int(1.2 * entering / dx**2) + len(buffer) + 64
-    walls = np.concatenate([bed, structure]) if pier != "support" else bed
-    capacity = len(fluid) + len(walls) + len(body) + len(buffer) + pool
+
+def _velocity_scale(stage: ParticleStageConfig, geometry: _Geometry, blocks) -> float:
+    """The stage's ``velocity_scale``, else the fastest inflow or block speed plus 2 √(g h) of the
+    highest water column (inflow above the face's bed or block; at least a spacing) (m/s)."""
+    head = max(
+        float(geometry.surface.max()) - geometry.face_bed, max((b.height for b in blocks), default=0.0), stage.spacing
+    )
+    fastest = max(float(np.abs(geometry.speed).max()), max((abs(b.speed) for b in blocks), default=0.0))
+    return stage.velocity_scale or fastest + 2.0 * math.sqrt(9.81 * head)
+
+
+def _pool_size(stage: ParticleStageConfig, geometry: _Geometry, times: np.ndarray) -> int:
+    """Free slots for the water the series brings in at ``times``: 1.2 times the volume entering above
+    the face's bed (integrated across the width in 3D) in particles, plus a buffer's worth and 64."""
+    depth = np.maximum(geometry.surface - geometry.face_bed, 0.0)
+    entering = float(np.sum(depth * np.maximum(geometry.speed, 0.0)) * geometry.across * (times[1] - times[0]))
+    return int(1.2 * entering / stage.spacing**stage.dim) + len(geometry.buffer) + 64
+
+
+def _assemble(stage, geometry: _Geometry, series, fluid, fluid_velocity, pool, scale, *, deck, dtype) -> Stage:
+    """Particles, inflow and fluid configs and parameters of the built geometry, then :func:`finish_stage`."""
+    dx, dim = stage.spacing, stage.dim
+    walls, body, buffer = geometry.walls, geometry.body, geometry.buffer
     particles = make_particles(
         fluid,
         walls,
         body_position=body if len(body) else None,
         inflow_position=buffer,
-        capacity=capacity,
+        capacity=len(fluid) + len(walls) + len(body) + len(buffer) + pool,
         fluid_velocity=fluid_velocity,
         dtype=dtype,
     )
     inflow = None if series is None else InflowConfig(
         spacing=dx,
-        face=face,
-        outflow=end,
-        bed=face_bed,
-        top=top,
+        face=stage.face,
+        outflow=stage.end,
+        bed=geometry.face_bed,
+        top=geometry.top,
         first_slot=len(fluid) + len(walls) + len(body),
         count=len(buffer),
         layers=BUFFER_LAYERS,
+        transverse=geometry.transverse,
     )
-    head = max(float(surface.max()) - face_bed, max((b.z[1] - b.z[0] for b in blocks), default=0.0), dx)
-    fastest = max(float(np.abs(speed).max()), max((abs(b.speed) for b in blocks), default=0.0))
-    scale = stage.velocity_scale or fastest + 2.0 * math.sqrt(9.81 * head)
-    margin = 4 * dx
     fluid_config = ISPHConfig(
-        dim=2,
+        dim=dim,
         spacing=dx,
-        domain_lo=(x_lo - (WALL_LAYERS + 1) * dx - margin, low - dx - margin),
-        domain_hi=(x_hi + (WALL_LAYERS + 1) * dx + margin, max(stage.height + dx, 3 * top)),
+        domain_lo=geometry.domain_lo,
+        domain_hi=geometry.domain_hi,
         dt=stage.cfl * stage.smoothing_ratio * dx / scale,
         velocity_scale=scale,
         **stage.isph_options(),
     )
-    fluid_params = default_params(2, **stage.params_options())
+    fluid_params = default_params(dim, **stage.params_options())
     return finish_stage(
         stage,
         particles,
@@ -266,11 +324,11 @@ def build_stage(
         series,
         inflow,
         deck=deck,
-        span=span,
+        span=geometry.span,
         body=body,
-        ground=ground,
-        deck_x=deck_x,
-        structure=structure,
+        ground=geometry.ground,
+        deck_x=geometry.deck_x,
+        structure=geometry.contact,
     )
 
 

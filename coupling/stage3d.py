@@ -16,8 +16,9 @@ deck-side half of each cap, and touches caps, shear keys (the pier particles nea
 and the ground (a plane at the bed height under the deck) by Hertz contact; the pads hold the deck
 by contact only, the water does not see them. All particles but the deck's and the pads sit on
 one lattice whose cells start at x = y = z = 0 (the deck's z cells start at its girder bottoms,
-``coupling.bridge``), as in the 2D builder (:mod:`coupling.stage`), whose helpers this module
-shares.
+``coupling.bridge``), as in the 2D slice (:mod:`coupling.stage2d`). This module lays out the
+channel's geometry (:func:`channel_geometry`); the water, pool, velocity scale and configs are the
+shared builder's, :func:`coupling.stage.build_stage`.
 """
 
 from __future__ import annotations
@@ -29,10 +30,8 @@ import jax.numpy as jnp
 import numpy as np
 from scipy.spatial import cKDTree
 
-from sphjax import ISPHConfig, default_params, make_particles
-
 from .bridge import BridgeSpan, deck_3d, piers_3d
-from .interface import InflowConfig, InflowSeries
+from .interface import InflowSeries
 from .scene_config import DeckConfig, ParticleStageConfig
 from .stage import (
     BUFFER_LAYERS,
@@ -40,10 +39,12 @@ from .stage import (
     Stage,
     WaterBody,
     _bed,
+    _bed_rows,
+    _deck_place,
+    _Geometry,
     _snap,
-    finish_stage,
+    build_stage,
     lattice_points,
-    on_lattice,
 )
 
 SIDE_WALL_RISE = 1.3
@@ -57,7 +58,7 @@ def bearing_pads(span: BridgeSpan, spacing: float) -> np.ndarray:
     particle of the deck (the girder bottoms) that lies over a pier's deck-side half (y within
     ``pier_thickness / 2`` of a span end), four pad particles a quarter spacing to either side in
     x and in y, low enough (by √(7/8) spacings) that it rests in the dimple between them touching
-    all four. The 3D form of ``coupling.stage._bearings``, whose two pads per particle make a
+    all four. The 3D form of ``coupling.stage2d._bearings``, whose two pads per particle make a
     groove in the slice: resting on one pad straight below is unstable, and a groove along x alone
     would leave the deck free to slide along the span."""
     dx = spacing
@@ -100,7 +101,8 @@ def build_stage_3d(
     dtype=None,
 ) -> Stage:
     """Build a 3D particle stage (a ``ParticleStageConfig`` with a ``width``) fed through its face by
-    ``series`` for ``duration`` s; the frame is in the module doc.
+    ``series`` for ``duration`` s; the frame is in the module doc. :func:`coupling.stage.build_stage`
+    for 3D stages only.
 
     ``water`` adds moving water bodies (x × z, across the whole width) to the stage's
     ``initial_water`` (at rest; its ``y`` range when given). The particle pool is sized, as in 2D,
@@ -113,29 +115,31 @@ def build_stage_3d(
     """
     if stage.dim != 3:
         raise ValueError("particles.width: build_stage_3d makes 3D stages; got a 2D stage (no width)")
+    return build_stage(stage, series, duration=duration, water=water, deck=deck, wall_top=wall_top, dtype=dtype)
+
+
+def channel_geometry(stage: ParticleStageConfig, series: InflowSeries, times, deck: DeckConfig | None, wall_top):
+    """The 3D channel of :func:`coupling.stage.build_stage`: bed, side walls, the buffer across the
+    width and (with ``deck``) piers, bearing pads and deck; ``series`` sampled at ``times``."""
     dx = stage.spacing
     width = float(stage.width)
     face, end = stage.face, stage.end
     pad = WALL_LAYERS * dx
     x_lo = face - BUFFER_LAYERS * dx
     x_hi = end + 4 * dx
-    xs = lattice_points([x_lo - pad], [x_hi], dx)[:, 0]
-    bed_z = _bed(stage, xs)
-    low = math.floor((bed_z.min() - pad) / dx) * dx
+    low, _ = _bed_rows(stage, x_lo, x_hi)
     ys = lattice_points([0.0], [width], dx)[:, 0]
 
-    times = np.linspace(0.0, duration, 512)
     surface, speed = _surface_and_speed(series, times, ys)
     face_bed = float(_bed(stage, face))
     top = math.ceil((max(float(surface.max()), face_bed + dx) + dx) / dx - 1e-6) * dx  # float32 round-off of the surface
 
-    span = deck_x = None
+    span = deck_x = ground = None
     structure = pads = np.zeros((0, 3))
     body = np.zeros((0, 3))
-    ground = None
+    top_of_deck = -math.inf
     if deck is not None:
-        span = on_lattice(deck.geometry if isinstance(deck.geometry, BridgeSpan) else BridgeSpan.from_dict(deck.geometry_values()), dx)
-        deck_x = _snap(deck.x, dx)
+        span, deck_x, ground = _deck_place(stage, deck)
         deck_y = 0.5 * width if deck.y is None else deck.y
         y0 = _snap(deck_y - 0.5 * span.span_length, dx)
         half = 0.5 * span.pier_thickness
@@ -145,14 +149,11 @@ def build_stage_3d(
                 f"inside the channel [0, width = {width:g}] m (span_length {span.span_length:g} m, pier_thickness "
                 f"{span.pier_thickness:g} m)"
             )
-        ground = _snap(float(_bed(stage, deck_x)), dx)
         shift = np.array([deck_x, y0, ground])
         structure = piers_3d(span, dx, WALL_LAYERS) + shift
         pads = bearing_pads(span, dx) + shift
         body = deck_3d(span, dx) + shift
         top_of_deck = ground + span.deck_bottom_height + span.deck_depth + span.curb_height
-    else:
-        top_of_deck = -math.inf
     if wall_top is None:
         rise = max(SIDE_WALL_RISE * (top - face_bed), top - face_bed + 4 * dx)
         wall_top = max(face_bed + rise, top_of_deck + 4 * dx)
@@ -163,76 +164,27 @@ def build_stage_3d(
     outside = (box[:, 1] < 0.0) | (box[:, 1] > width)
     walls = box[(depth_below <= pad + 1e-9) & ((depth_below > 0) | outside)]
     walls = _away_from(walls, structure, dx) if len(structure) else walls
-    walls = np.concatenate([walls, structure])
 
     buffer = lattice_points([x_lo, 0.0, face_bed], [face, width, top], dx)
     buffer = buffer[buffer[:, 2] > _bed(stage, buffer[:, 0])]
-
-    blocks = [(b.x, (0.0, width), b.z, b.speed) for b in water]
-    if stage.initial_water is not None:
-        initial = stage.initial_water
-        blocks.append((tuple(initial.x), tuple(initial.y or (0.0, width)), tuple(initial.z), 0.0))
-    fluid, fluid_velocity = [np.zeros((0, 3))], [np.zeros((0, 3))]
-    taken = np.concatenate([walls, body, pads])
-    for (x0, x1), (y_lo, y_hi), (z0, z1), block_speed in blocks:
-        points = lattice_points([max(x0, face), max(y_lo, 0.0), z0], [min(x1, end), min(y_hi, width), z1], dx)
-        points = _away_from(points[points[:, 2] > _bed(stage, points[:, 0])], taken, dx)
-        fluid.append(points)
-        fluid_velocity.append(np.tile([block_speed, 0.0, 0.0], (len(points), 1)))
-        taken = np.concatenate([taken, points])
-    fluid, fluid_velocity = np.concatenate(fluid), np.concatenate(fluid_velocity)
-
-    entering = float(np.sum(np.maximum(surface - face_bed, 0.0) * np.maximum(speed, 0.0)) * dx * (times[1] - times[0]))
-    pool = int(1.2 * entering / dx**3) + len(buffer) + 64
-    capacity = len(fluid) + len(walls) + len(body) + len(buffer) + pool
-    particles = make_particles(
-        fluid,
-        walls,
-        body_position=body if len(body) else None,
-        inflow_position=buffer,
-        capacity=capacity,
-        fluid_velocity=fluid_velocity,
-        dtype=dtype,
-    )
-    inflow = InflowConfig(
-        spacing=dx,
-        face=face,
-        outflow=end,
-        bed=face_bed,
-        top=top,
-        first_slot=len(fluid) + len(walls) + len(body),
-        count=len(buffer),
-        layers=BUFFER_LAYERS,
-        transverse=(0.0, width),
-    )
-    heights = [b[2][1] - b[2][0] for b in blocks]
-    head = max(float(surface.max()) - face_bed, max(heights, default=0.0), dx)
-    fastest = max(float(np.abs(speed).max()), max((abs(b[3]) for b in blocks), default=0.0))
-    scale = stage.velocity_scale or fastest + 2.0 * math.sqrt(9.81 * head)
     margin = 4 * dx
     side = (WALL_LAYERS + 1) * dx + margin
-    fluid_config = ISPHConfig(
-        dim=3,
-        spacing=dx,
+    return _Geometry(
+        walls=np.concatenate([walls, structure]),
+        body=body,
+        contact=np.concatenate([structure, pads]),
+        clear=pads,
+        buffer=buffer,
+        surface=surface,
+        speed=speed,
+        across=dx,
+        face_bed=face_bed,
+        top=top,
+        low=low,
         domain_lo=(x_lo - side, -side, low - dx - margin),
         domain_hi=(x_hi + dx + margin, width + side, max(stage.height, 3 * top, wall_top + margin)),
-        dt=stage.cfl * stage.smoothing_ratio * dx / scale,
-        velocity_scale=scale,
-        **stage.isph_options(),
-    )
-    fluid_params = default_params(3, **stage.params_options())
-    contact = None if deck is None else np.concatenate([structure, pads])
-    return finish_stage(
-        stage,
-        particles,
-        fluid_config,
-        fluid_params,
-        series,
-        inflow,
-        deck=deck,
         span=span,
-        body=body,
-        ground=ground,
         deck_x=deck_x,
-        structure=contact,
+        ground=ground,
+        transverse=(0.0, width),
     )

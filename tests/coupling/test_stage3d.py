@@ -14,7 +14,7 @@ from coupling.bridge import BridgeSpan, deck_3d
 from coupling.interface import constant_inflow
 from coupling.rigid import rotation_matrix
 from coupling.scene_config import DeckConfig, ParticleStageConfig
-from coupling.stage import WaterBody
+from coupling.stage import WaterBody, WaterProfile, build_stage
 from coupling.stage3d import bearing_pads, build_stage_3d
 from sphjax import BODY, FLUID, INFLOW, WALL, rollout
 
@@ -92,7 +92,7 @@ def test_deck_rests_on_its_bearings_without_water(built):
     particles = stage.state.fluid.particles
     still = eqx.tree_at(lambda s: s.fluid.particles.active, stage.state, particles.active & (particles.kind != FLUID))
     dry = eqx.tree_at(lambda p: p.series, stage.params, inflow(surface=-1.0, speed=0.0))
-    final, (_, inflow_diagnostics) = run(still, dry)
+    final, (_, inflow_diagnostics), _ = run(still, dry)
     bodies = final.bodies
     displacement = np.asarray(bodies.position[0] - stage.state.bodies.position[0])
     assert np.all(np.isfinite(displacement))
@@ -104,7 +104,7 @@ def test_deck_rests_on_its_bearings_without_water(built):
 
 def test_inflow_reaches_the_deck_and_stays_finite(built):
     stage, run = built
-    final, (diagnostics, inflow_diagnostics) = run(stage.state, stage.params)
+    final, (diagnostics, inflow_diagnostics), _ = run(stage.state, stage.params)
     fluid = diagnostics.fluid
     assert not np.any(np.asarray(fluid.nonfinite)) and not np.any(np.asarray(fluid.out_of_domain))
     assert not np.any(np.asarray(fluid.neighbor_overflow))
@@ -126,3 +126,25 @@ def test_refuses_a_2d_stage_and_piers_outside_the_channel():
         build_stage_3d(channel(width=None), inflow(), duration=1.0)
     with pytest.raises(ValueError, match="deck.y"):
         build_stage_3d(channel(), inflow(), duration=1.0, deck=deck_config(y=3.0))
+
+
+def test_build_stage_builds_a_3d_stage_as_build_stage_3d_does(built):
+    stage, _ = built
+    water = (WaterBody(x=(0.0, 10.0), z=(0.0, SURFACE), speed=SPEED),)
+    same = build_stage(channel(), inflow(), duration=1.0, water=water, deck=deck_config())
+    assert same.fluid_config == stage.fluid_config and same.inflow == stage.inflow
+    for a, b in zip(jax.tree_util.tree_leaves(same.state), jax.tree_util.tree_leaves(stage.state)):
+        assert np.array_equal(np.asarray(a), np.asarray(b))
+    assert np.array_equal(same.structure, stage.structure) and same.deck_mass == stage.deck_mass
+
+
+def test_build_stage_refuses_what_its_dimension_lacks():
+    profile = WaterProfile(x=np.array([0.0, 22.0]), surface=np.array([2.0, 2.0]), velocity=np.zeros(2))
+    with pytest.raises(ValueError, match="series"):
+        build_stage(channel(), None, duration=1.0)
+    with pytest.raises(ValueError, match="profile: only in 2D"):
+        build_stage(channel(), inflow(), duration=1.0, profile=profile)
+    with pytest.raises(ValueError, match="pier: only in 2D"):
+        build_stage(channel(), inflow(), duration=1.0, pier="full")
+    with pytest.raises(ValueError, match="wall_top: only in 3D"):
+        build_stage(channel(width=None), constant_inflow(SURFACE, SPEED, 1.0), duration=1.0, wall_top=8.0)
