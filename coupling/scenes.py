@@ -179,9 +179,10 @@ def moving_square(
     opening a cavity (weightless water with a free surface does cavitate behind the square).
 
     The body has density `PRESCRIBED_DENSITY` and no rigid gravity: it keeps the velocity it has (zero at the
-    start) and takes ``RigidParams.gravity`` as its prescribed acceleration (``experiments.moving_body`` sets it
-    per step). The time step is CFL ``cfl`` at ``velocity_scale`` m/s (default the larger of 2 ``speed`` and
-    √(g depth)). Returns (state, params, config) of the coupled step.
+    start) and takes ``RigidParams.gravity`` as its prescribed acceleration
+    (:func:`coupling.prescribed_motion.run_moving_square` sets it per step). The time step is CFL ``cfl`` at
+    ``velocity_scale`` m/s (default the larger of 2 ``speed`` and √(g depth)). Returns (state, params, config) of
+    the coupled step.
     """
     if velocity_scale is None:
         velocity_scale = max(2.0 * speed, float(np.sqrt(gravity * depth)))

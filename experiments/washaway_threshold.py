@@ -4,15 +4,15 @@ Seed mode of :mod:`experiments.utatsu_bridge` (a water body ``--surface`` m high
 entering at a variable velocity), 2D slice, at a coarse ``--spacing``. The velocity is bisected
 between one that keeps the deck on its piers (``--low``) and one that loses it (``--high``) until
 the bracket is narrower than ``--tolerance`` (m/s); both ends are run first and must behave as
-claimed. ``--criterion`` says what "lost" means:
+claimed (the runs and the search: :mod:`coupling.threshold`). ``--criterion`` says what "lost" means:
 
-- ``washed_away`` (default): :func:`experiments.utatsu_bridge.washed_away` at the end of the run,
+- ``washed_away`` (default): :func:`coupling.deck.washed_away` at the end of the run,
   the deck's centre has left the pier cap (more than half the cap's width, 4.3 m, from where it
   started) or it has turned past 90°;
-- ``dislodged``: the deck has left its bearings at some time in the run (:func:`dislodged`): it
-  slid by more than half a bearing pad (0.3 m), rose by more than the shear keys' reach above the
-  girder bottoms (0.25 m) or tilted by more than it can while resting on its outer bearings
-  (atan(0.25 / 8.2) = 1.7°). The contact has no friction, so what holds a deck that has slid to
+- ``dislodged``: the deck has left its bearings at some time in the run
+  (:func:`coupling.deck.dislodged`): it slid by more than half a bearing pad (0.3 m), rose by more
+  than the shear keys' reach above the girder bottoms (0.25 m) or tilted by more than it can while
+  resting on its outer bearings (atan(0.25 / 8.2) = 1.7°). The contact has no friction, so what holds a deck that has slid to
   its shear keys is their being rigid walls, and a deck tipped over its landward keys is carried
   off later under a flow that keeps coming: this threshold depends little on how long the run
   lasts, once the water has reached the deck.
@@ -44,174 +44,8 @@ import json
 import time
 from pathlib import Path
 
-import equinox as eqx
-import jax
-import jax.numpy as jnp
-import matplotlib
-import numpy as np
-
-from coupling.interface import constant_inflow
-from coupling.pipeline import deck_observer, stage_runner
-from coupling.stage import WaterBody, build_stage
-from experiments.utatsu_bridge import run, seed_scene
-
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt
-
-CRITERIA = ("washed_away", "dislodged")
-
-
-def dislodged(span, displacement: np.ndarray, rotation_deg: np.ndarray) -> bool:
-    """Whether the deck has left its bearings at some time: slid by more than half a bearing pad
-    (the pads are one girder flange wide) along x, lifted by more than the shear keys reach above
-    the girder bottoms (``shear_key_height - bearing_height``), or tilted by more than
-    atan(that reach / girder extent), the most it can tilt with its outer girders on the cap.
-    ``displacement`` (m) and ``rotation_deg`` are the deck's series (time first)."""
-    reach = max(span.shear_key_height - span.bearing_height, 0.0)
-    rocking = np.degrees(np.arctan(reach / span.girder_extent))
-    return bool(
-        np.max(np.abs(displacement[:, 0])) > 0.5 * span.flange_width
-        or np.max(displacement[:, 1]) > reach
-        or np.max(np.abs(rotation_deg)) > rocking
-    )
-
-
-def deck_run(velocity: float, *, spacing: float, duration: float, surface: float, out: Path) -> dict:
-    """One seed run at ``velocity`` (m/s); the figures of the deck that the search needs."""
-    scene = seed_scene(spacing, velocity, surface=surface, duration=duration)
-    result, chain, series = run(scene, out / f"v_{velocity:.4f}", progress=False, mode="seed")
-    displacement = series["displacement"]
-    return {
-        "velocity_m_s": float(velocity),
-        "washed_away": bool(result["washed_away"]),
-        "dislodged": dislodged(chain[-1].stage.span, displacement, series["rotation_deg"]),
-        "final_displacement_m": result["final_displacement_m"],
-        "max_horizontal_displacement_m": float(np.max(np.abs(displacement[:, 0]))),
-        "max_vertical_displacement_m": float(np.max(displacement[:, 1])),
-        "max_rotation_deg": result["max_rotation_deg"],
-        "final_rotation_deg": result["final_rotation_deg"],
-        "max_horizontal_force_N": result["max_horizontal_force_N"],
-        "max_horizontal_force_smoothed_N": result["max_horizontal_force_smoothed_N"],
-        "max_vertical_force_smoothed_N": result["max_vertical_force_smoothed_N"],
-        "water_reached_deck": bool(result["max_horizontal_force_N"] > 0.0 or result["max_vertical_force_N"] > 0.0),
-        "steps": result["steps"],
-        "particles": result["particles"],
-        "wall_time_s": result["wall_time_s"],
-    }
-
-
-def bisect(low: float, high: float, tolerance: float, trial, *, criterion: str = "washed_away", report=print) -> dict:
-    """Bisect the velocity between ``low`` (kept) and ``high`` (lost) until ``high - low <= tolerance``.
-
-    ``trial(velocity) -> dict`` with the boolean key ``criterion`` (True: lost). Both ends are tried first; a ValueError
-    says which one does not behave as claimed. Returns the runs in order, the bracket after each
-    run and the threshold (the final bracket's midpoint)."""
-    if not (tolerance > 0 and high > low):
-        raise ValueError(f"need low < high and tolerance > 0, got low {low}, high {high}, tolerance {tolerance}")
-    runs = []
-
-    def tried(velocity, role):
-        outcome = trial(velocity)
-        runs.append(outcome)
-        report(
-            f"[{len(runs):2d}] {role:6s} v = {velocity:7.4f} m/s: "
-            f"{'LOST' if outcome[criterion] else 'kept'} "
-            f"(final dx {outcome['final_displacement_m'][0]:6.2f} m, max rotation {outcome['max_rotation_deg']:5.1f}°, "
-            f"{outcome['wall_time_s']:.0f} s)"
-        )
-        return outcome
-
-    brackets = []
-    if tried(low, "low")[criterion]:
-        raise ValueError(f"--low: the deck is already lost at {low} m/s; give a lower velocity")
-    if not tried(high, "high")[criterion]:
-        raise ValueError(f"--high: the deck is kept at {high} m/s; give a higher velocity or a longer --duration")
-    brackets.append([low, high])
-    while high - low > tolerance:
-        middle = 0.5 * (low + high)
-        outcome = tried(middle, "bisect")
-        if outcome[criterion]:
-            high = middle
-        else:
-            low = middle
-        brackets.append([low, high])
-        report(f"      bracket [{low:.4f}, {high:.4f}] m/s")
-    return {"runs": runs, "brackets": brackets, "threshold_m_s": 0.5 * (low + high), "bracket_m_s": [low, high]}
-
-
-def vmap_probe(velocities, *, spacing: float, duration: float, surface: float, steps: int, report=print) -> dict:
-    """Cost of a vmap sweep against single runs: ``steps`` steps of the seed stage, built once for
-    the fastest of ``velocities`` (its time step and particle pool, as a batch needs), run for one
-    velocity and for all of them in one ``jax.vmap`` of :func:`coupling.pipeline.stage_runner`.
-    Returns compile-free wall times (s) of both and the cost per member relative to one run."""
-    fastest = float(max(velocities))
-    scene = seed_scene(spacing, fastest, surface=surface, duration=duration)
-    water = (WaterBody(x=(0.0, scene.inflow.front), z=(0.0, surface), speed=fastest),)
-    stage = build_stage(
-        scene.particles[0], constant_inflow(surface, fastest, duration), duration=duration, water=water, deck=scene.deck
-    )
-    runner = stage_runner(stage, steps, observe=deck_observer)
-    particles = stage.state.fluid.particles
-    reservoir = np.asarray(particles.is_fluid & particles.active)
-
-    def member(velocity):
-        series = constant_inflow(surface, velocity, duration)
-        moving = particles.velocity.at[:, 0].set(jnp.where(reservoir, velocity, particles.velocity[:, 0]))
-        state = eqx.tree_at(lambda s: s.fluid.particles.velocity, stage.state, moving)
-        _, records = runner(series, state)
-        return records["position"][-1]
-
-    def timed(function, argument):
-        jax.block_until_ready(function(argument))  # compile
-        began = time.perf_counter()
-        jax.block_until_ready(function(argument))
-        return time.perf_counter() - began
-
-    batch = jnp.asarray(velocities, dtype=particles.velocity.dtype)
-    single = timed(jax.jit(member), batch[0])
-    swept = timed(jax.jit(jax.vmap(member)), batch)
-    result = {
-        "velocities_m_s": [float(v) for v in velocities],
-        "steps": steps,
-        "dt_s": stage.fluid_config.dt,
-        "capacity": int(particles.active.shape[0]),
-        "single_s": single,
-        "vmap_s": swept,
-        "vmap_per_member_over_single": swept / (len(velocities) * single),
-    }
-    report(
-        f"vmap probe: {steps} steps, one run {single:.1f} s, {len(velocities)} in one vmap {swept:.1f} s "
-        f"({result['vmap_per_member_over_single']:.2f} of a single run per member)"
-    )
-    return result
-
-
-def plot_runs(runs: list[dict], bracket, path: Path, title: str, criterion: str = "washed_away") -> None:
-    """Final horizontal displacement and maximum rotation of the deck against inflow velocity, each
-    run marked washed away, dislodged (off its bearings, still on the cap) or kept."""
-    order = np.argsort([r["velocity_m_s"] for r in runs])
-    velocity = np.array([runs[i]["velocity_m_s"] for i in order])
-    shift = np.array([runs[i]["final_displacement_m"][0] for i in order])
-    rotation = np.array([runs[i]["max_rotation_deg"] for i in order])
-    washed = np.array([runs[i]["washed_away"] for i in order])
-    loose = np.array([runs[i]["dislodged"] for i in order]) & ~washed
-    kept = ~washed & ~loose
-    figure, axes = plt.subplots(2, 1, figsize=(6.5, 6), sharex=True)
-    panels = ((axes[0], shift, "final horizontal\ndisplacement (m, landward +)"), (axes[1], rotation, "max |rotation| (°)"))
-    for axis, values, label in panels:
-        axis.plot(velocity, values, color="0.6", lw=0.8)
-        axis.plot(velocity[kept], values[kept], "o", color="C0", label="kept")
-        axis.plot(velocity[loose], values[loose], "^", color="C1", ms=7, label="dislodged, on the cap")
-        axis.plot(velocity[washed], values[washed], "x", color="C3", ms=8, mew=2, label="washed away")
-        axis.axvspan(*bracket, color="C2", alpha=0.2, label=f"threshold bracket ({criterion})")
-        axis.set_ylabel(label)
-    axes[0].axhline(4.3, color="0.3", ls=":", lw=0.8, label="half the pier cap (4.3 m)")
-    axes[0].legend(fontsize=8)
-    axes[1].set_xlabel("inflow velocity (m/s)")
-    figure.suptitle(title)
-    figure.tight_layout()
-    figure.savefig(path, dpi=120)
-    plt.close(figure)
+from coupling.plots import plot_threshold_runs
+from coupling.threshold import CRITERIA, bisect, deck_run, vmap_probe
 
 
 def main(argv=None):
@@ -256,7 +90,7 @@ def main(argv=None):
     )
     wall = time.perf_counter() - began
     low, high = found["bracket_m_s"]
-    plot_runs(
+    plot_threshold_runs(
         found["runs"],
         (low, high),
         args.out / "washaway_threshold.png",

@@ -48,10 +48,11 @@ import jax.numpy as jnp
 import matplotlib.pyplot as plt
 import numpy as np
 
+from coupling.bridge_scenes import seed_scene
 from coupling.interface import constant_inflow
 from coupling.pipeline import deck_observer, run_stage, stage_runner
+from coupling.run import print_summary, run
 from coupling.stage import WaterBody, build_stage
-from experiments.utatsu_bridge import print_summary, run, seed_scene
 from sphjax import BODY, FLUID
 from sphjax.io import read_snapshots
 
@@ -77,13 +78,14 @@ OUT = Path(os.environ.get("BRIDGE_WASHAWAY_OUT", "output/bridge_washaway"))
 #
 # `seed_scene` is the seed's case as a scene config (the same as `scenes/utatsu_seed_2d.toml`); `run`
 # builds the structure stage from it, runs it in checked chunks (a neighbour-list overflow grows the lists,
-# a failed pressure or body solve stops the run with an error), writes the outputs and returns a summary,
-# the stage chain and the deck's time series.
+# a failed pressure or body solve stops the run with an error), writes the outputs and returns a `RunResult`:
+# the summary, the stage chain, the deck's time series and the files written.
 
 # %%
 scene = seed_scene(SPACING, velocity=VELOCITY, duration=DURATION)
 began = time.perf_counter()
-result, chain, series = run(scene, OUT, mode="seed")
+outcome = run(scene, OUT, mode="seed")
+result, chain, series = outcome.summary, outcome.chain, outcome.series
 print_summary(result)
 print(f"(run in {time.perf_counter() - began:.0f} s, outputs in {OUT})")
 

@@ -3,7 +3,7 @@
 Extends the towed-block check of `tests/sphjax/test_sph_boundary_force.py` (boundary particles of a plain fluid
 step, impulsive start, C_d ≈ 3 near the surface) to the coupled step itself (`coupling.make_coupled_step`, body
 particles placed from the rigid state), with the benchmark's smooth start, Re = 100 and its geometry scaled to
-D = 0.2 m at D/dx = 8 (`experiments.moving_body`, `coupling.scenes.moving_square`), to t* = t U / D = 4.
+D = 0.2 m at D/dx = 8 (`coupling.prescribed_motion`, `coupling.scenes.moving_square`), to t* = t U / D = 4.
 
 Reference: SPHERIC test 6 gives C_d ≈ 1.5–2 after start-up at Re = 100 (total drag, closed box). Measured here
 (pressure drag only, free surface under gravity): mean 2.13 over 1.5 ≤ t* ≤ 4 (2.17 to t* = 5; 2.2 at D/dx = 10;
@@ -15,12 +15,12 @@ area or volume factor in the force sum (a factor of 2 or more) cannot pass.
 import numpy as np
 import pytest
 
-from experiments.moving_body import SPEED, STARTED, run
+from coupling.prescribed_motion import SPEED, STARTED, run_moving_square
 
 
 @pytest.fixture(scope="module")
 def square():
-    return run(duration=4.0, spacing=0.025, reynolds=100.0)
+    return run_moving_square(duration=4.0, spacing=0.025, reynolds=100.0)
 
 
 def test_the_prescribed_motion_is_followed_and_the_run_is_clean(square):

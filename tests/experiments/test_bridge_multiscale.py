@@ -8,8 +8,8 @@ import h5py
 import numpy as np
 import pytest
 
+from coupling.run import run
 from coupling.scene_config import SceneConfig
-from experiments.utatsu_bridge import run
 
 STILL = 16.9
 
@@ -51,8 +51,8 @@ SCENE = {
 @pytest.fixture(scope="module")
 def outcome(tmp_path_factory):
     out = tmp_path_factory.mktemp("chain")
-    result, chain, series = run(SceneConfig.from_dict(SCENE), out, progress=False, mode="multiscale")
-    return out, result, chain, series
+    outcome = run(SceneConfig.from_dict(SCENE), out, progress=False, mode="multiscale")
+    return out, outcome.summary, outcome.chain, outcome.series
 
 
 def test_every_output_is_written(outcome):

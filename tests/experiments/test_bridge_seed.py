@@ -1,4 +1,4 @@
-"""The seed case of the bridge runner (experiments/utatsu_bridge.py), 2D slice at 0.5 m.
+"""The seed case of the bridge runner (coupling/run.py), 2D slice at 0.5 m.
 
 Two runs, each shared by the tests of its module-scoped fixture:
 - the seed's inflow, 15 m of water at 10 m/s, for 2.75 s: the time the deck takes at 0.5 m to tip
@@ -21,7 +21,8 @@ import h5py
 import numpy as np
 import pytest
 
-from experiments import utatsu_bridge as ub
+from coupling.bridge_scenes import seed_scene
+from coupling.run import run
 from sphjax import BODY
 
 SPACING = 0.5
@@ -34,9 +35,10 @@ GRAVITY = 9.81
 
 def _run(tmp_path_factory, name, velocity, duration):
     out = tmp_path_factory.mktemp(name)
-    scene = ub.seed_scene(SPACING, velocity, surface=SURFACE, duration=duration)
-    result, chain, series = ub.run(scene, out, progress=False, mode="seed")
-    return {"result": result, "chain": chain, "series": series, "out": out, "span": chain[-1].stage.span}
+    scene = seed_scene(SPACING, velocity, surface=SURFACE, duration=duration)
+    outcome = run(scene, out, progress=False, mode="seed")
+    chain = outcome.chain
+    return {"result": outcome.summary, "chain": chain, "series": outcome.series, "out": out, "span": chain[-1].stage.span}
 
 
 @pytest.fixture(scope="module")
@@ -188,11 +190,11 @@ def test_outputs_are_written(name, request):
         assert "structure" in f["stages"] and "snapshots" in f["stages/structure"]
 
 
-# ---- the threshold search (experiments/washaway_threshold.py) -------------------------------------
+# ---- the threshold search (coupling/threshold.py) ------------------------------------------------
 
 
 def test_bisection_brackets_a_step_threshold():
-    from experiments.washaway_threshold import bisect
+    from coupling.threshold import bisect
 
     def trial(v):
         return {"lost": v > 6.3, "final_displacement_m": [0.0, 0.0], "max_rotation_deg": 0.0, "wall_time_s": 0.0}

@@ -6,15 +6,17 @@ import json
 import h5py
 import numpy as np
 
+from coupling.bridge_scenes import SCENES
+from coupling.run import run
 from coupling.scene_config import load_scene
-from experiments.utatsu_bridge import SCENES, run
 
 
 def test_particles_only_tank_runs_without_inflow_or_deck(tmp_path):
     """The dam-break tank: no face, no outflow, no deck; the water stays in the closed tank."""
     scene = load_scene(SCENES / "dam_break.toml")
     scene = dataclasses.replace(scene, duration=0.15)
-    result, chain, series = run(scene, tmp_path, progress=False)
+    outcome = run(scene, tmp_path, progress=False)
+    result, chain, series = outcome.summary, outcome.chain, outcome.series
     assert series is None and "washed_away" not in result
     stage = chain[0]
     assert stage.stage.inflow is None and stage.stage.coupled is None
@@ -32,7 +34,8 @@ def test_particles_only_tank_runs_without_inflow_or_deck(tmp_path):
 def test_long_wave_only_scene_writes_its_gauges(tmp_path):
     scene = load_scene(SCENES / "swe_only.toml")
     swe = dataclasses.replace(scene.swe, cell_size=1000.0, duration=600.0)
-    result, chain, _ = run(dataclasses.replace(scene, swe=swe, duration=600.0), tmp_path, progress=False)
+    outcome = run(dataclasses.replace(scene, swe=swe, duration=600.0), tmp_path, progress=False)
+    result, chain = outcome.summary, outcome.chain
     assert chain == [] and result["stages"]["swe"]["cell_size_m"] == 1000.0
     with h5py.File(tmp_path / "utatsu_bridge.h5") as f:
         elevation = f["swe/point_elevation"][:]
