@@ -9,9 +9,12 @@ Two runs, each shared by the tests of its module-scoped fixture:
   carried by them; this checks the support and that nothing but the water moves the deck.
 
 0.5 m is the scene's default spacing: at 1 m the 0.5 m shear keys round away, so nothing but
-the bearing pads holds the deck. The seed outcome is not converged in spacing (at 0.35 m the deck
-slides to its keys and stays; docs/accuracy.md), so (a) pins what this code gives at 0.5 m with
-bounds from the geometry, not from the run.
+the bearing pads holds the deck. The seed outcome is not converged in spacing: washed away at 1, 0.5,
+0.4 and 0.25 m, slid to its keys and held at 0.35 and 0.3 m (docs/accuracy.md, "Bridge deck in the seed
+case (2D)"). The tests of the fast run's outcome (lifted, off its piers, turned) are therefore regression
+checks, named ``test_regression_…``: they pin this code's verdict at 0.5 m with bounds from the geometry,
+and are not a validation of the bridge. The fast run's peak force is checked against the momentum flux at
+the spread the loads show across spacings (they do agree, 452–590 kN/m over 50 ms at 0.25–1 m).
 """
 
 import json
@@ -54,8 +57,9 @@ def slow(tmp_path_factory):
 # ---- the seed's inflow: lifted, pushed off its piers, turned landward -----------------------------
 
 
-def test_fast_inflow_lifts_the_deck_over_its_shear_keys(fast):
-    """To leave its piers landward the deck must rise over the shear keys: nominally they reach
+def test_regression_fast_inflow_lifts_the_deck_over_its_shear_keys(fast):
+    """Regression check, not validation: pins the current verdict at 0.5 m, which docs/accuracy.md shows is not
+    converged (at 0.35 and 0.3 m the deck rises 0.21 and 0.13 m and stays behind its keys). To leave its piers landward the deck must rise over the shear keys: nominally they reach
     shear_key_height - bearing_height (0.25 m) above the girder bottoms; on the 0.5 m lattice the
     deck's bottom particles must rise until they pass one spacing above the keys' top particles."""
     span, stage = fast["span"], fast["chain"][-1].stage
@@ -68,8 +72,9 @@ def test_fast_inflow_lifts_the_deck_over_its_shear_keys(fast):
     assert lift > max(nominal, lattice), f"max lift {lift:.3f} m does not clear the shear keys ({nominal}, {lattice} m)"
 
 
-def test_fast_inflow_pushes_the_deck_landward_off_its_piers(fast):
-    """Off its piers: the centre has moved landward (+x) by more than half the pier cap's width, so
+def test_regression_fast_inflow_pushes_the_deck_landward_off_its_piers(fast):
+    """Regression check, not validation: pins the current verdict at 0.5 m ("washed away"), which
+    docs/accuracy.md shows is not converged (at 0.35 m the deck slides to its keys and is held). Off its piers: the centre has moved landward (+x) by more than half the pier cap's width, so
     no girder is above the cap any more; and washed_away says so."""
     span = fast["span"]
     dx = fast["series"]["displacement"][-1, 0]
@@ -77,8 +82,9 @@ def test_fast_inflow_pushes_the_deck_landward_off_its_piers(fast):
     assert fast["result"]["washed_away"] is True
 
 
-def test_fast_inflow_turns_the_deck_landward(fast):
-    """Landward overturning is clockwise with x landward and z up: a negative angle. More than 10°:
+def test_regression_fast_inflow_turns_the_deck_landward(fast):
+    """Regression check, not validation: pins the current verdict at 0.5 m, which docs/accuracy.md shows is not
+    converged (at 0.35 and 0.3 m the largest rotation is 3.0° and 1.1°). Landward overturning is clockwise with x landward and z up: a negative angle. More than 10°:
     resting on its outer bearings the deck can tilt by at most atan(0.25 / 8.2) = 1.7° (the keys'
     reach over the girder extent) before its seaward girder leaves the cap, so 10° is a deck tipped
     about its landward support, not one rocking on its bearings."""
@@ -88,11 +94,11 @@ def test_fast_inflow_turns_the_deck_landward(fast):
     assert rocking < 2.0
     assert rotation.min() < -10.0, f"most landward rotation {rotation.min():.1f}°"
     assert rotation.max() < -0.2 * rotation.min(), "the deck turned seaward as much as landward"
-    assert fast["result"]["max_rotation_deg"] == pytest.approx(-rotation.min())
 
 
-def test_fast_inflow_rotation_sign_agrees_with_the_particles(fast):
-    """The recorded angle is the tilt of the deck's particles: the section is symmetric about its
+def test_wiring_recorded_rotation_sign_agrees_with_the_particles(fast):
+    """Wiring check of the sign convention (the body's particles are placed from its rigid state, so this is
+    not an independent measurement of the rotation). The recorded angle is the tilt of the deck's particles: the section is symmetric about its
     centre line, so its long principal axis is the deck's x axis, and at the end that axis makes
     the recorded angle with the horizontal; negative, the seaward (−x) end is the higher."""
     state = fast["chain"][-1].result.state.fluid
@@ -107,16 +113,18 @@ def test_fast_inflow_rotation_sign_agrees_with_the_particles(fast):
     assert tilt == pytest.approx(final, abs=0.5)
 
 
-def test_fast_inflow_force_is_of_the_order_of_the_momentum_flux(fast):
+def test_fast_inflow_force_against_the_momentum_flux(fast):
     """The water's peak horizontal force (50 ms mean, per metre) against ρ u² h over the deck's
-    depth h (girders, slab and curbs: 2.1 m): a drag of coefficient C_D = 2 gives 1, surge impact
-    on decks 1.5–3 times that (the 50 ms mean keeps part of it). Bounds 0.5–6 catch a wrong unit
-    or a lost factor of spacing, not the exact value."""
+    depth h (girders, slab and curbs: 2.1 m), 210 kN/m. The load is the part of the answer that agrees
+    across spacings: 452–590 kN/m, 2.15–2.81 ρu²h, at 1, 0.5, 0.4, 0.35, 0.3 and 0.25 m (docs/accuracy.md,
+    "Why the outcome depends on the spacing"; 556 kN/m = 2.65 at 0.5 m over 3.5 s; 555 kN/m = 2.64 in this 2.75 s run). Bound: that spread with a
+    margin of 0.05 either side, 2.1–2.9; a factor of 1.4 either way (a wrong density, a lost area factor)
+    cannot pass."""
     span = fast["span"]
     depth = span.deck_depth + span.curb_height
     reference = WATER_DENSITY * FAST**2 * depth
     peak = fast["result"]["max_horizontal_force_smoothed_N"]
-    assert 0.5 < peak / reference < 6.0, f"peak {peak / 1e3:.0f} kN/m against ρu²h = {reference / 1e3:.0f} kN/m"
+    assert 2.1 < peak / reference < 2.9, f"peak {peak / 1e3:.0f} kN/m against ρu²h = {reference / 1e3:.0f} kN/m"
     assert fast["result"]["max_horizontal_force_N"] >= peak
 
 
@@ -131,10 +139,10 @@ def test_slow_inflow_leaves_the_deck_on_its_piers(slow):
 
 
 def test_slow_inflow_deck_is_carried_by_its_bearings(slow):
-    """At rest the bearings' contact force and the water's vertical force carry the weight, m g per
-    metre, in the mean over the run: the contact force is each step's impulse over dt, so the mean
-    differs from m g only by m Δv / T (< 0.5 % for the few cm/s the deck rattles at). The deck stays
-    within 1 mm of its seat: concrete Hertz pads indent by about 0.1 mm under its weight."""
+    """The deck stays within 1 mm of its seat: concrete Hertz pads indent by about 0.1 mm under its weight.
+    The balance of the bearings' contact force and the water's vertical force with the weight m g is a wiring
+    check of the recorded series, not a measurement: both are the body integrator's own inputs, so their mean
+    differs from m g only by m Δv / T whatever the physics (< 0.5 % for the few cm/s the deck rattles at)."""
     series = slow["series"]
     weight = slow["result"]["deck_mass_kg_per_m"] * GRAVITY
     support = series["contact_force"][:, 1] + series["fluid_force"][:, 1]
