@@ -117,9 +117,9 @@ def test_fast_inflow_force_against_the_momentum_flux(fast):
     """The water's peak horizontal force (50 ms mean, per metre) against ρ u² h over the deck's
     depth h (girders, slab and curbs: 2.1 m), 210 kN/m. The load is the part of the answer that agrees
     across spacings: 452–590 kN/m, 2.15–2.81 ρu²h, at 1, 0.5, 0.4, 0.35, 0.3 and 0.25 m (docs/accuracy.md,
-    "Why the outcome depends on the spacing"; 556 kN/m = 2.65 at 0.5 m over 3.5 s; 555 kN/m = 2.64 in this 2.75 s run). Bound: that spread with a
-    margin of 0.05 either side, 2.1–2.9; a factor of 1.4 either way (a wrong density, a lost area factor)
-    cannot pass."""
+    "Why the outcome depends on the spacing"; 556 kN/m = 2.65 at 0.5 m over 3.5 s, and 555 kN/m = 2.64 in
+    this 2.75 s run). Bound: that spread with a margin of 0.05 either side, 2.1–2.9: a force 10 % higher or
+    20 % lower than measured fails, and so does a wrong density or a lost area factor."""
     span = fast["span"]
     depth = span.deck_depth + span.curb_height
     reference = WATER_DENSITY * FAST**2 * depth
