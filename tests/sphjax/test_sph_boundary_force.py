@@ -70,16 +70,25 @@ def moving():
 
 
 def test_submerged_block_feels_its_buoyancy(resting):
+    """Archimedes: the mean vertical force after 0.5 s is ρ g A = 98.1 N/m. Measured −3.4 % (mean 94.8 N/m, steps
+    between 88.5 and 101.4; docs/accuracy.md: 95–99 N/m); bound 5 %, margin 1.6 points. The horizontal mean,
+    zero by symmetry, measured 0.33 % of the buoyancy; bound 1 %."""
     t, fx, fy = resting.T
     settled = t > 0.5
     buoyancy = RHO_G * SIDE**2
     assert np.mean(fy[settled]) == pytest.approx(buoyancy, rel=0.05)
-    assert abs(np.mean(fx[settled])) < 0.05 * buoyancy
+    assert abs(np.mean(fx[settled])) < 0.01 * buoyancy
 
 
-def test_moving_block_is_dragged_back_with_a_plausible_coefficient(moving):
+def test_moving_block_is_dragged_back_at_its_measured_coefficient(moving):
+    """The block towed at 0.5 m/s from an impulsive start, 20 % blockage, its top two side lengths below the
+    surface: the drag opposes the motion at every recorded step, and its mean coefficient after 0.1 s is
+    C_d = 3.07 (measured; docs/accuracy.md "≈ 3"). No experiment matches this case (impulsive start, blockage,
+    near a free surface, no viscous force summed), so the C_d band is a regression check of the measured value,
+    ±10 % (2.8–3.4), not a validation: the validation of the drag against SPHERIC test 6 is
+    tests/coupling/test_body_prescribed.py. The lift stays the buoyancy: measured +2.8 %, bound 5 %."""
     t, fx, fy = moving.T
     assert np.all(fx < 0)
     drag_coefficient = -np.mean(fx[t > 0.1]) / (0.5 * 1000.0 * 0.5**2 * SIDE)
-    assert 1.0 < drag_coefficient < 6.0
-    assert np.mean(fy[t > 0.1]) == pytest.approx(RHO_G * SIDE**2, rel=0.15)
+    assert 2.8 < drag_coefficient < 3.4
+    assert np.mean(fy[t > 0.1]) == pytest.approx(RHO_G * SIDE**2, rel=0.05)
