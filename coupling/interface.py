@@ -30,7 +30,8 @@ import jax.numpy as jnp
 import numpy as np
 from jaxtyping import Array, Bool, Float, Int
 
-from sphjax import FLUID, Particles, lattice_block
+from sphjax import FLUID, Failure, FailureKind, Particles, lattice_block
+from sphjax.failure import report
 
 
 class InflowSeries(eqx.Module):
@@ -139,6 +140,10 @@ class InflowDiagnostics(eqx.Module):
     outflow: Int[Array, ""]
     free_slots: Int[Array, ""]
     pool_exhausted: Bool[Array, ""]
+
+    def failure(self, step) -> Failure:
+        """An exhausted pool at ``step`` (no particle index), else none."""
+        return report(self.pool_exhausted, FailureKind.POOL_EXHAUSTED, step, -1)
 
 
 def _water_at(series: InflowSeries, t, position):

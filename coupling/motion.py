@@ -16,6 +16,9 @@ import numpy as np
 from jaxtyping import Array, Bool, Float, Int
 from tqdm import tqdm
 
+from sphjax import Failure, FailureKind
+from sphjax.failure import report
+
 from coupling.contact import contact_force_and_moment, particle_contact
 from coupling.rigid import Bodies, RigidConfig, RigidParams, cross, mass_properties, rotation_matrix
 from coupling.validation import validate
@@ -26,7 +29,8 @@ class RigidDiagnostics(eqx.Module):
 
     Attributes:
         success: the adaptive solve reached the end of the step within max_substeps and all bodies stayed finite.
-        finite: per body, whether its new state is finite.
+        finite: per body, whether its new state, its load (fluid force and moment) and its mass properties are
+            finite.
         substeps: accepted adaptive sub-steps inside the step.
         contact_force: Hertz contact force on each body at the end of the step [N] (2D: N/m).
         contact_moment: contact moment about each centre at the end of the step [N·m] (2D: N·m/m).
@@ -46,6 +50,12 @@ class RigidDiagnostics(eqx.Module):
     contact_angular_impulse: Float[Array, "bodies ..."]
     indentation: Float[Array, " bodies"]
     quaternion_norm_error: Float[Array, ""]
+
+    def failure(self, step) -> Failure:
+        """A failed solve at ``step``, on the first body that is not finite (-1: every body finite, so
+        max_substeps was reached), else none."""
+        index = jnp.where(jnp.all(self.finite), -1, jnp.argmin(self.finite))
+        return report(~self.success, FailureKind.BODY_SOLVE_FAILED, step, index)
 
 
 class Trajectory(eqx.Module):
@@ -139,6 +149,7 @@ def advance_bodies(
         (bodies after Δt, diagnostics).
     """
     d = config.dimension
+    fluid_force, fluid_moment = jnp.asarray(fluid_force), jnp.asarray(fluid_moment)
     properties = mass_properties(bodies, params, config)
     inverse_inertia = 1.0 / properties.inertia if d == 2 else jnp.linalg.inv(properties.inertia)
     args = (
@@ -147,8 +158,8 @@ def advance_bodies(
         properties.mass,
         properties.inertia,
         inverse_inertia,
-        jnp.asarray(fluid_force),
-        jnp.asarray(fluid_moment),
+        fluid_force,
+        fluid_moment,
         params,
     )
     initial = (bodies.position, bodies.orientation, bodies.velocity, bodies.angular_velocity)
@@ -183,7 +194,7 @@ def advance_bodies(
         norm_error = jnp.zeros((), dtype=position.dtype)
     new = (position, orientation, velocity, angular_velocity)
     finite = jnp.ones(config.body_count, dtype=bool)
-    for leaf in new:
+    for leaf in new + (fluid_force, fluid_moment, properties.mass, properties.inertia):
         finite = finite & jnp.all(jnp.isfinite(leaf.reshape(config.body_count, -1)), axis=-1)
     success = (solution.result == diffrax.RESULTS.successful) & jnp.all(finite)
     kept = tuple(jnp.where(success, fresh, old) for fresh, old in zip(new, initial))

@@ -5,9 +5,10 @@
   by the inflow buffer, :func:`coupling.interface.make_inflow_step`) in chunks of ``lax.scan``,
   recording what ``observe(state)`` returns after every step (the deck's pose, the water on a finer
   stage's face). Between chunks it updates the progress bar, calls ``callback`` (output) and checks
-  the diagnostics: a neighbour-list overflow redoes the chunk with doubled capacities; a non-finite
-  value, a particle out of the domain, an exhausted particle pool or a failed body solve stops the
-  run with a :class:`~sphjax.simulate.SimulationError` naming the step, carrying the last good state;
+  the chunk's failure record (:class:`sphjax.Failure`): a neighbour-list overflow redoes the chunk
+  with doubled capacities; a non-finite value, a particle out of the domain, an exhausted particle
+  pool or a failed body solve stops the run with a :class:`~sphjax.simulate.SimulationError` naming
+  the step (and the particle or body), carrying the last good state;
 - :func:`run_particle_chain`: coarse → fine particle stages, the fine one started from the coarse
   water over its box and fed from its face;
 - :func:`stage_runner`: a built stage as one pure scan of its series, with no host checks, so that
@@ -23,10 +24,12 @@ from collections.abc import Callable
 
 import equinox as eqx
 import jax
+import jax.numpy as jnp
 import numpy as np
 from tqdm.auto import tqdm
 
 from sphjax import ISPHConfig, StepDiagnostics
+from sphjax.failure import FailureKind, checked, no_failure
 from sphjax.simulate import SimulationError, check_chunk
 from swe.scenes import bay_scene
 
@@ -115,14 +118,15 @@ def run_stage(
     def runner(config, length):
         key = (config, length)
         if key not in runners:
-            step = make_step(config)
+            advance = checked(make_step(config))
 
             def run(s, p):
-                def one(carry, _):
-                    new, diagnostics = step(carry, p)
-                    return new, (diagnostics, None if observe is None else observe(new))
+                def one(carry, number):
+                    (new, failure), diagnostics = advance(carry, p, number)
+                    return (new, failure), (diagnostics, None if observe is None else observe(new))
 
-                return jax.lax.scan(one, s, None, length=length)
+                (final, failure), stacked = jax.lax.scan(one, (s, no_failure()), jnp.arange(1, length + 1))
+                return final, stacked, failure
 
             runners[key] = jax.jit(run)
         return runners[key]
@@ -135,12 +139,13 @@ def run_stage(
     bar = tqdm(total=steps, unit="step", desc=label, disable=not progress, leave=False)
     while done < steps:
         length = min(chunk, steps - done)
-        candidate, (diagnostics, record) = runner(fluid_config, length)(state, params)
+        candidate, (diagnostics, record), failure = runner(fluid_config, length)(state, params)
         diagnostics = jax.tree_util.tree_map(np.asarray, diagnostics)
         fluid, coupled, inflow = _parts(diagnostics)
         start = int(_fluid_state(state).step)
-        if fluid.neighbor_overflow.any():
-            at = start + int(np.flatnonzero(fluid.neighbor_overflow)[0]) + 1
+        kind, first, index = (int(leaf) for leaf in (failure.kind, failure.step, failure.index))
+        at = start + first
+        if kind == FailureKind.NEIGHBOR_OVERFLOW:
             if doublings >= max_capacity_doublings:
                 raise SimulationError(
                     f"{label}: neighbour list overflowed at step {at} after {doublings} capacity doublings "
@@ -152,35 +157,30 @@ def run_stage(
             fluid_config = dataclasses.replace(fluid_config, neighbor_capacity=2 * neighbors, cell_capacity=2 * cells)
             doublings += 1
             continue
-        try:
-            check_chunk(fluid, _fluid_state(state), fluid_config, last_good=state)
-        except SimulationError as error:
-            inside = error.step - start - 1
-            if error.particle not in ends_when_leaving or not fluid.out_of_domain.any():
-                raise
-            if inside < 1 and not history:
-                raise
-            ended = f"particle {error.particle} of the body left the domain at step {error.step}"
-            if inside < 1:
+        leaving = kind == FailureKind.OUT_OF_DOMAIN and index in ends_when_leaving
+        if leaving and (first > 1 or history):
+            ended = f"particle {index} of the body left the domain at step {at}"
+            if first == 1:
                 break
-            candidate, (diagnostics, record) = runner(fluid_config, inside)(state, params)
-            diagnostics = jax.tree_util.tree_map(np.asarray, diagnostics)
+            length = first - 1
+            diagnostics, record = jax.tree_util.tree_map(lambda x: x[:length], (diagnostics, record))
             fluid, coupled, inflow = _parts(diagnostics)
-            length = inside
-        if inflow is not None and inflow.pool_exhausted.any():
-            at = start + int(np.flatnonzero(inflow.pool_exhausted)[0]) + 1
+        elif kind == FailureKind.POOL_EXHAUSTED:
             raise SimulationError(
                 f"{label}: the inflow found no free particle slot at step {at}; give the stage a larger capacity",
                 state=state,
                 step=at,
             )
-        if coupled is not None and not coupled.rigid.success.all():
-            k = int(np.flatnonzero(~coupled.rigid.success)[0])
+        elif kind == FailureKind.BODY_SOLVE_FAILED:
+            why = f"body {index} not finite" if index >= 0 else "max_substeps reached, every body finite"
             raise SimulationError(
-                f"{label}: the body solve failed at step {start + k + 1} (non-finite state or max_substeps reached)",
+                f"{label}: the body solve failed at step {at} ({why})",
                 state=state,
-                step=start + k + 1,
+                step=at,
+                body=index if index >= 0 else None,
             )
+        else:
+            check_chunk(failure, fluid, _fluid_state(state), fluid_config, last_good=state)
         state = candidate
         history.append(_flatten(diagnostics))
         if observe is not None:
@@ -320,20 +320,25 @@ def run_particle_chain(
 
 
 def stage_runner(stage, steps: int, observe: Callable | None = None):
-    """``run(series, state=None) -> (final state, stacked observe records)``: ``steps`` steps of a
-    built stage fed by ``series``, as one pure ``lax.scan`` (no host checks), so that ``jax.jvp``,
-    ``jax.grad`` and ``jax.vmap`` apply across stages. Build the stage with a series of the same
-    shape; its pool must hold the water the new series brings in."""
-    step = stage.make_step(stage.fluid_config)
+    """``run(series, state=None) -> (final state, stacked observe records, Failure)``: ``steps`` steps
+    of a built stage fed by ``series``, as one pure ``lax.scan`` (no host checks), so that ``jax.jvp``,
+    ``jax.grad`` and ``jax.vmap`` apply across stages. The :class:`sphjax.Failure` says whether and
+    where the run failed (a non-finite value, a particle out of the domain, a neighbour-list overflow,
+    an exhausted pool, a failed body solve); from the failing step on, the state is held at the last
+    good one. Build the stage with a series of the same shape; its pool must hold the water the new
+    series brings in."""
+    advance = checked(stage.make_step(stage.fluid_config))
 
     def run(series, state=None):
         params = eqx.tree_at(lambda p: p.series, stage.params, series)
 
-        def one(carry, _):
-            new, _ = step(carry, params)
-            return new, None if observe is None else observe(new)
+        def one(carry, number):
+            (new, failure), _ = advance(carry, params, number)
+            return (new, failure), None if observe is None else observe(new)
 
-        return jax.lax.scan(one, stage.state if state is None else state, None, length=steps)
+        start = (stage.state if state is None else state, no_failure())
+        (final, failure), records = jax.lax.scan(one, start, jnp.arange(1, steps + 1))
+        return final, records, failure
 
     return run
 

@@ -162,10 +162,10 @@ def bench_one(dim: int, target: int, steps: int, repeats: int) -> dict:
     step = sphjax.make_step(config)
     run = jax.jit(lambda state, p: sphjax.rollout(step, state, p, steps))
     t0 = time.perf_counter()
-    warmed, _ = jax.block_until_ready(run(scene.state, params))
+    warmed, _, _ = jax.block_until_ready(run(scene.state, params))
     compile_s = time.perf_counter() - t0
     start = warmed
-    _final, diagnostics = jax.block_until_ready(run(start, params))
+    _final, diagnostics, _ = jax.block_until_ready(run(start, params))
     if bool(np.any(np.asarray(diagnostics.neighbor_overflow))):
         raise RuntimeError(f"neighbour list overflowed at {n} particles (capacities {config.capacities})")
     rollout_s = best_time(lambda: jax.block_until_ready(run(start, params)), repeats)

@@ -226,7 +226,7 @@ def deck_displacement(velocities):
         particles.velocity.dtype
     )
     state = eqx.tree_at(lambda s: s.fluid.particles.velocity, stage.state, velocity)
-    final, _ = runner(series, state)
+    final, _, _ = runner(series, state)
     return final.bodies.position[0, 0] - stage.state.bodies.position[0, 0]
 
 

@@ -1,10 +1,12 @@
 """sphjax: stabilized incompressible SPH (Asai et al. 2012) in JAX, for 2D vertical slices and 3D.
 
 A run is ``config`` (static structure), ``params`` (what a study varies) and ``state`` (what
-evolves); ``make_step(config)`` gives the pure step ``step(state, params) -> (state, diagnostics)``.
+evolves); ``make_step(config)`` gives the pure step ``step(state, params) -> (state, diagnostics)``;
+``rollout`` runs it as one scan that also returns the run's :class:`Failure` record.
 """
 
 from .boundary import free_surface, held_at_zero, wall_contact, wetted_walls
+from .failure import Failure, FailureKind, checked, describe, step_failure
 from .io import RunWriter, read_diagnostics, read_metadata, read_snapshots
 from .isph import (
     DEFAULT_RELAXATION,
@@ -18,7 +20,6 @@ from .isph import (
     initial_state,
     make_step,
     make_step_with_pairs,
-    rollout,
     time_step_bounds,
 )
 from .kernels import Kernel, kernel_gradient
@@ -37,7 +38,7 @@ from .operators import (
     symmetric_gradient,
 )
 from .particles import BODY, FLUID, INFLOW, WALL, Particles, lattice_block, make_particles, perturbed_lattice, wall_layers
-from .simulate import ConvergenceWarning, SimulationError, simulate
+from .simulate import ConvergenceWarning, SimulationError, rollout, simulate
 from .solver import SolveInfo, solve_spd
 
 __all__ = [
@@ -48,6 +49,8 @@ __all__ = [
     "WALL",
     "CellGrid",
     "ConvergenceWarning",
+    "Failure",
+    "FailureKind",
     "FREE_SURFACE_CONDITIONS",
     "ISPHConfig",
     "ISPHParams",
@@ -61,9 +64,11 @@ __all__ = [
     "SolveInfo",
     "StepDiagnostics",
     "build_neighbor_list",
+    "checked",
     "check_inputs",
     "correction_matrix",
     "default_params",
+    "describe",
     "divergence",
     "free_surface",
     "gradient",
@@ -86,6 +91,7 @@ __all__ = [
     "rollout",
     "simulate",
     "solve_spd",
+    "step_failure",
     "summation_density",
     "symmetric_gradient",
     "time_step_bounds",

@@ -48,6 +48,7 @@ import numpy as np
 from jaxtyping import Array, Bool, Float, Int
 
 from .boundary import free_surface, held_at_zero, wall_contact
+from .failure import Failure, FailureKind, earliest, report
 from .kernels import SUPPORT_RADIUS, Kernel, lattice_laplacian_sum, lattice_sum
 from .neighbors import CellGrid, build_neighbor_list, suggested_capacities
 from .operators import divergence, gather, laplacian, make_pairs, summation_density, symmetric_gradient
@@ -209,12 +210,14 @@ def initial_state(particles: Particles) -> ISPHState:
 
 
 class StepDiagnostics(eqx.Module):
-    """What one step reports; all scalars."""
+    """What one step reports; all scalars. ``first_neighbor_overflow`` is the first particle with more
+    neighbours than the capacity (-1 if none: no overflow, or a cell over its capacity)."""
 
     ppe_iterations: Int[Array, ""]
     ppe_residual: Float[Array, ""]
     ppe_converged: Bool[Array, ""]
     neighbor_overflow: Bool[Array, ""]
+    first_neighbor_overflow: Int[Array, ""]
     max_neighbors: Int[Array, ""]
     max_cell_occupancy: Int[Array, ""]
     out_of_domain: Int[Array, ""]
@@ -225,6 +228,14 @@ class StepDiagnostics(eqx.Module):
     free_surface_count: Int[Array, ""]
     nonfinite: Bool[Array, ""]
     first_nonfinite: Int[Array, ""]
+
+    def failure(self, step) -> Failure:
+        """The step's failure: a neighbour-list overflow, else a non-finite value, else a particle out of the domain."""
+        return earliest(
+            report(self.neighbor_overflow, FailureKind.NEIGHBOR_OVERFLOW, step, self.first_neighbor_overflow),
+            report(self.nonfinite, FailureKind.NONFINITE, step, self.first_nonfinite),
+            report(self.out_of_domain > 0, FailureKind.OUT_OF_DOMAIN, step, self.first_out_of_domain),
+        )
 
 
 def time_step_bounds(config: ISPHConfig, params: ISPHParams) -> dict[str, float]:
@@ -365,11 +376,13 @@ def make_step_with_pairs(config: ISPHConfig):
         speed = jnp.where(fluid, jnp.linalg.norm(jnp.where(fluid[:, None], new_velocity, 0.0), axis=1), 0.0)
         interior = fluid & ~held & ~surface
         max_speed = jnp.max(speed)
+        crowded = neighbors.count > neighbor_capacity
         diagnostics = StepDiagnostics(
             ppe_iterations=info.iterations,
             ppe_residual=info.residual,
             ppe_converged=info.converged,
             neighbor_overflow=neighbors.overflow,
+            first_neighbor_overflow=jnp.where(jnp.any(crowded), jnp.argmax(crowded), -1),
             max_neighbors=jnp.max(neighbors.count),
             max_cell_occupancy=neighbors.cell_occupancy_max,
             out_of_domain=jnp.sum(neighbors.out_of_domain),
@@ -390,26 +403,3 @@ def make_step_with_pairs(config: ISPHConfig):
         return new_state, diagnostics, pairs
 
     return step
-
-
-def rollout(step, state, params, steps: int, checkpoint_every: int | None = None):
-    """Apply ``step`` ``steps`` times with ``lax.scan``; returns (final state, stacked diagnostics).
-
-    With ``checkpoint_every`` the scan is split into chunks wrapped in ``jax.checkpoint`` so that
-    reverse-mode memory grows with the number of chunks, not of steps.
-    """
-
-    def one(carry, _):
-        return step(carry, params)
-
-    if checkpoint_every is None or checkpoint_every >= steps:
-        return jax.lax.scan(one, state, None, length=steps)
-    if steps % checkpoint_every:
-        raise ValueError(f"steps: {steps} must be a multiple of checkpoint_every = {checkpoint_every}")
-
-    @jax.checkpoint
-    def chunk(carry, _):
-        return jax.lax.scan(one, carry, None, length=checkpoint_every)
-
-    final, diagnostics = jax.lax.scan(chunk, state, None, length=steps // checkpoint_every)
-    return final, jax.tree_util.tree_map(lambda x: x.reshape((steps,) + x.shape[2:]), diagnostics)

@@ -169,7 +169,7 @@ def test_deck_displacement_is_differentiable_in_the_fault_slip():
         runup_steps = int(round(runup_time / runup.fluid_config.dt))
         times = (jnp.arange(runup_steps) + 1) * runup.fluid_config.dt
         run_runup = stage_runner(runup, runup_steps, observe=lambda s: sampler(s.particles))
-        _, (surface, velocity) = jax.jit(run_runup)(nominal)
+        _, (surface, velocity), _ = jax.jit(run_runup)(nominal)
         deck = DeckConfig(x=7.0, damping=0.05, relative_tolerance=1e-8, absolute_tolerance=1e-10, differentiation="forward", geometry=SMALL_DECK)
         structure = build_stage(
             fine_config, series_from_samples(times, surface, velocity), duration=structure_time, deck=deck, dtype=jnp.float64
@@ -179,8 +179,8 @@ def test_deck_displacement_is_differentiable_in_the_fault_slip():
         start = structure.state.bodies.position[0, 0]
 
         def displacement(slip):
-            _, (s, u) = run_runup(series_of(slip))
-            final, _ = run_structure(series_from_samples(times, s, u))
+            _, (s, u), _ = run_runup(series_of(slip))
+            final, _, _ = run_structure(series_from_samples(times, s, u))
             return final.bodies.position[0, 0] - start
 
         slip = jnp.asarray(40.0)

@@ -67,7 +67,7 @@ def stream():
     run = jax.jit(lambda s, p: rollout(make_inflow_step(make_step(config), inflow, config.dt), s, p, CHUNK))
     snapshots, diagnostics = [], []
     for _ in range(6):
-        state, (fluid_diagnostics, inflow_diagnostics) = run(state, params)
+        state, (fluid_diagnostics, inflow_diagnostics), _ = run(state, params)
         snapshots.append(state)
         diagnostics.append((fluid_diagnostics, inflow_diagnostics))
     return snapshots, diagnostics, series, config
@@ -118,7 +118,7 @@ def test_stream_is_differentiable_in_the_inflow_velocity():
             series = InflowSeries(
                 time=unit.time, surface=unit.surface, velocity=unit.velocity * speed, transverse=unit.transverse
             )
-            final, _ = rollout(step, state, InflowParams(inner=default_params(2), series=series), 60)
+            final, _, _ = rollout(step, state, InflowParams(inner=default_params(2), series=series), 60)
             p = final.particles
             return jnp.sum(jnp.where(p.is_fluid, p.position[:, 0], 0.0))
 

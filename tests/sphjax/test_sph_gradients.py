@@ -30,7 +30,7 @@ def final_height(gravity, initial_speed, state, params, config):
     kick = jnp.where(particles.is_fluid[:, None], jnp.asarray([1.0, 0.0]) * initial_speed, 0.0)
     state = eqx.tree_at(lambda s: s.particles.velocity, state, particles.velocity + kick)
     params = eqx.tree_at(lambda p: p.gravity, params, jnp.asarray([0.0, -1.0]) * gravity)
-    final, _ = rollout(make_step(config), state, params, STEPS)
+    final, _, _ = rollout(make_step(config), state, params, STEPS)
     fluid = final.particles.is_fluid
     weights = jnp.where(fluid, 1.0, 0.0) * (1.0 + final.particles.position[:, 0])
     return jnp.sum(weights * final.particles.position[:, 1]) / jnp.sum(weights)
@@ -58,7 +58,7 @@ def test_vmap_over_relaxation_equals_loop(scene64):
         step = make_step(config)
 
         def run(alpha):
-            final, diagnostics = rollout(step, state, eqx.tree_at(lambda p: p.relaxation, params, alpha), 10)
+            final, diagnostics, _ = rollout(step, state, eqx.tree_at(lambda p: p.relaxation, params, alpha), 10)
             return final.particles.position, diagnostics.ppe_iterations
 
         alphas = jnp.asarray([0.0, 0.01, 0.1, 0.5])
