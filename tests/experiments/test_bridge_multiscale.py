@@ -1,6 +1,6 @@
 """The bridge runner's multi-scale path end to end on a coarse chain: fault → long waves → run-up
 particles → structure particles with the deck (under water, in the arriving wave); every output is
-written and the summary is consistent."""
+written and the summary is consistent. Wiring checks of the chain, not validation of its physics."""
 
 import json
 
@@ -66,18 +66,15 @@ def test_every_output_is_written(outcome):
         assert f["stages/structure/snapshots/snapshots"]
 
 
-def test_summary_is_finite_and_the_recorded_forces_move_the_deck(outcome):
-    """The summary is finite, and the deck's recorded water and contact forces with its weight
-    account for its change of momentum over the run (Newton's second law on the outputs)."""
+def test_wiring_summary_is_finite_and_the_deck_is_loaded(outcome):
+    """Wiring check of the multi-scale path's summary: finite, its step count the stages' sum, and the water
+    that arrives through the chain reaches the deck (a force above 5 % of its weight). This is not a physics
+    check; an earlier "impulse check" here re-added the recorded water and contact forces, which are the body
+    integrator's own inputs, so it held whatever the physics did and was removed."""
     _, result, chain, series = outcome
     for key in ("max_rotation_deg", "max_horizontal_force_N", "max_vertical_force_N", "wall_time_s"):
         assert np.isfinite(result[key])
     assert len(result["final_displacement_m"]) == 2 and np.all(np.isfinite(result["final_displacement_m"]))
     assert result["particles"] > 0 and result["steps"] == sum(c.result.steps for c in chain)
-    stage = chain[-1].stage
-    mass, dt = stage.deck_mass, stage.fluid_config.dt
-    weight = np.array([0.0, mass * 9.81])
-    impulse = np.sum(series["fluid_force"] + series["contact_force"] - weight, axis=0) * dt
-    momentum = mass * (series["velocity"][-1] - np.asarray(stage.state.bodies.velocity[0]))
-    assert np.max(np.abs(series["fluid_force"])) > 0.05 * weight[1]
-    np.testing.assert_allclose(impulse, momentum, atol=0.02 * weight[1] * series["time"][-1])
+    weight = chain[-1].stage.deck_mass * 9.81
+    assert np.max(np.abs(series["fluid_force"])) > 0.05 * weight
