@@ -3,10 +3,11 @@
 :func:`rollout` is one ``lax.scan`` that returns the run's :class:`~sphjax.failure.Failure` record
 and holds the last good state after a failure, for ``jax.grad`` and ``jax.vmap``. :func:`simulate`
 runs jitted rollouts in chunks; between chunks it updates the progress bar, hands the state to a
-callback (output), and checks the record and the diagnostics. A neighbour-list overflow redoes the chunk from its starting state with
-doubled capacities; a non-finite value or a particle leaving the domain stops the run with a
-:class:`SimulationError` that names the step and particle and carries the last good state; a
-pressure solve that missed its tolerance is reported as a warning naming the step.
+callback (output), and checks the record and the diagnostics. A neighbour-list overflow redoes
+the chunk from its starting state with doubled capacities; a non-finite value or a particle
+leaving the domain stops the run with a :class:`SimulationError` that names the step and particle
+and carries the last good state; a pressure solve that missed its tolerance is reported as a
+warning naming the step.
 """
 
 from __future__ import annotations

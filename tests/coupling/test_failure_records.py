@@ -16,6 +16,7 @@ from coupling.interface import InflowConfig, InflowParams, constant_inflow, infl
 from coupling.pipeline import run_stage, stage_runner
 from sphjax import BODY, FailureKind, ISPHConfig, SimulationError, default_params, initial_state, rollout
 from sphjax import lattice_block, make_particles, make_step, wall_layers
+from sphjax.scenes import hydrostatic_tank
 
 SPACING = 0.02
 DEPTH, SPEED, SLOW, TOP = 0.06, 1.5, 0.3, 0.12
@@ -29,7 +30,9 @@ def _channel(pool: int):
     particles = make_particles(
         np.zeros((0, 2)), bed, inflow_position=buffer, capacity=len(bed) + len(buffer) + pool
     )
-    inflow = InflowConfig(spacing=SPACING, face=0.0, outflow=0.45, bed=0.0, top=TOP, first_slot=len(bed), count=len(buffer))
+    inflow = InflowConfig(
+        spacing=SPACING, face=0.0, outflow=0.45, bed=0.0, top=TOP, first_slot=len(bed), count=len(buffer)
+    )
     scale = 2.2 * SPEED + 2 * np.sqrt(9.81 * TOP)
     config = ISPHConfig(
         dim=2, spacing=SPACING, domain_lo=(-0.2, -0.1), domain_hi=(0.65, 0.4), dt=0.2 * 1.3 * SPACING / scale,
@@ -63,7 +66,7 @@ def pool():
 
 def test_exhausted_pool_is_reported_by_stage_runner_at_its_step(pool):
     _, expected, (final, _, failure), (batched_final, _, batched) = pool
-    assert expected > 10
+    assert expected > 20
     assert (int(failure.kind), int(failure.step), int(failure.index)) == (FailureKind.POOL_EXHAUSTED, expected, -1)
     assert int(final.step) == expected - 1
     assert batched.kind.tolist() == [FailureKind.NONE, FailureKind.POOL_EXHAUSTED]
@@ -74,9 +77,11 @@ def test_exhausted_pool_is_reported_by_stage_runner_at_its_step(pool):
 def test_run_stage_raises_on_the_exhausted_pool_with_its_step(pool):
     stage, expected, _, _ = pool
     with pytest.raises(SimulationError, match=f"no free particle slot at step {expected};") as caught:
-        run_stage(stage.make_step, stage.state, stage.params, stage.fluid_config, steps=INFLOW_STEPS, chunk=INFLOW_STEPS, progress=False)
+        run_stage(
+            stage.make_step, stage.state, stage.params, stage.fluid_config, steps=INFLOW_STEPS, chunk=20, progress=False
+        )
     assert caught.value.step == expected
-    assert int(caught.value.state.step) == 0
+    assert int(caught.value.state.step) == (expected - 1) // 20 * 20
 
 
 BODY_SPACING = 0.05
@@ -91,7 +96,9 @@ def _bodies_scene(clearance: float, max_substeps: int):
     body 1 falls at FALL_SPEED from ``clearance`` above the bed plane, body 0 from 0.3 m."""
     dx = BODY_SPACING
     water = lattice_block([0.0, 0.0], [0.2, 0.1], dx)
-    blocks = [lattice_block([x - dx, bottom], [x + dx, bottom + 2 * dx], dx) for x, bottom in ((0.5, 0.3), (0.8, clearance))]
+    blocks = [
+        lattice_block([x - dx, bottom], [x + dx, bottom + 2 * dx], dx) for x, bottom in ((0.5, 0.3), (0.8, clearance))
+    ]
     walls = wall_layers([0.0, 0.0], [1.0, 0.6], dx)
     particles = make_particles(water, walls, body_position=np.concatenate(blocks))
     rigid = RigidConfig(dimension=2, body_count=2, particle_spacing=dx, plane_count=1, max_substeps=max_substeps)
@@ -148,3 +155,25 @@ def test_impact_beyond_max_substeps_fails_at_its_step_and_keeps_the_last_good_st
     assert np.asarray(diagnostics.rigid.success)[IMPACT, : IMPACT_STEP - 1].all()
     assert int(final.fluid.step[IMPACT]) == IMPACT_STEP - 1
     assert int(final.fluid.step[HEALTHY]) == BODY_STEPS
+
+
+def test_run_stage_ends_at_the_last_step_before_a_listed_particle_leaves():
+    scene = hydrostatic_tank(spacing=0.04, depth=0.16, width=0.16)
+    leaving, at = 5, 6
+
+    def make(fluid):
+        step = make_step(fluid)
+
+        def jumping(state, params):
+            lifted = state.particles.position.at[leaving, 1].add(jnp.where(state.step + 1 == at, 10.0, 0.0))
+            return step(eqx.tree_at(lambda s: s.particles.position, state, lifted), params)
+
+        return jumping
+
+    result = run_stage(
+        make, scene.state, scene.params, scene.config, steps=8, chunk=4, progress=False, ends_when_leaving=(leaving,)
+    )
+    assert result.ended == f"particle {leaving} of the body left the domain at step {at}"
+    assert int(result.state.step) == at - 1 == result.steps
+    with pytest.raises(SimulationError, match=f"outside the domain at step {at} .* particle {leaving};"):
+        run_stage(make, scene.state, scene.params, scene.config, steps=8, chunk=4, progress=False)

@@ -82,7 +82,8 @@ def test_nan_position_is_reported_at_its_step_and_particle_and_the_last_good_sta
     assert (failure.kind, failure.step, failure.index) == (FailureKind.NONFINITE, AT[NONFINITE], PARTICLE)
     assert int(final.step) == AT[NONFINITE] - 1
     assert np.all(np.isfinite(np.asarray(final.particles.position)))
-    assert describe(runs[1][2])[NONFINITE] == f"non-finite position, velocity or pressure at step 5, particle {PARTICLE}"
+    sentence = f"non-finite position, velocity or pressure at step 5, particle {PARTICLE}"
+    assert describe(runs[1][2])[NONFINITE] == sentence
 
 
 def test_particle_outside_the_grid_is_reported_not_clipped_silently(runs):
