@@ -60,6 +60,7 @@ class Failure(eqx.Module):
 
 
 def no_failure() -> Failure:
+    """The record of a run that has not failed: kind ``NONE``, step and index -1."""
     none = jnp.asarray(-1, dtype=jnp.int32)
     return Failure(kind=jnp.asarray(FailureKind.NONE, dtype=jnp.int32), step=none, index=none)
 
