@@ -8,31 +8,23 @@ tilted. Writes the body's trajectory and the water's force on it as HDF5 time se
 and params as attributes), a PNG of draft, angle and vertical force against time, a snapshot PNG, and with
 --json the mean draft over the second half of the run, its error against ρ_b H / ρ_w, and the largest angle.
 If a particle leaves the domain or the body's solve fails, the run stops with a message and keeps what it had
-written.
+written. The run is :func:`coupling.floating.float_rectangle`.
 """
 
 import argparse
 import dataclasses
 import json
-import math
 import pathlib
 import time
 
-import equinox as eqx
 import h5py
-import jax
-import jax.numpy as jnp
 import matplotlib
 import numpy as np
-from tqdm.auto import tqdm
 
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt
 
-from coupling import make_coupled_step
-from coupling.scenes import floating_rectangle
-
-WATER_DENSITY = 1000.0
+from coupling.floating import WATER_DENSITY, float_rectangle, floating_metrics
 
 
 def main(argv=None):
@@ -51,41 +43,11 @@ def main(argv=None):
         parser.error(f"--time: must be > 0 s, got {args.time}")
 
     depth, height = 0.4, 0.1
-    state, params, config = floating_rectangle(args.density, spacing=args.spacing, depth=depth, height=height)
-    equilibrium = args.density / WATER_DENSITY * height
-    bodies = state.bodies
-    lift = equilibrium - height / 2
-    bodies = eqx.tree_at(
-        lambda b: (b.position, b.orientation),
-        bodies,
-        (bodies.position.at[0, 1].add(-lift), jnp.full_like(bodies.orientation, math.radians(args.tilt_deg))),
+    run = float_rectangle(
+        args.density, spacing=args.spacing, seconds=args.time, tilt_deg=args.tilt_deg, depth=depth, height=height
     )
-    state = eqx.tree_at(lambda s: s.bodies, state, bodies)
-    step = make_coupled_step(config)
-    chunk = max(1, int(round(0.02 / config.fluid.dt)))
-    chunks = max(1, int(round(args.time / (chunk * config.fluid.dt))))
-    run = jax.jit(lambda s: jax.lax.scan(lambda c, _: step(c, params), s, None, length=chunk))
-
-    times, positions, angles, forces = [], [], [], []
-    failure = None
-    for _ in tqdm(range(chunks), unit="chunk", desc="floating box"):
-        last_time = float(state.fluid.time)
-        state, diagnostics = run(state)
-        fluid = diagnostics.fluid
-        if bool(np.any(np.asarray(fluid.nonfinite))) or bool(np.any(np.asarray(fluid.out_of_domain) > 0)):
-            failure = f"a particle left the domain or became non-finite after t = {last_time:.3f} s"
-        elif not bool(np.all(diagnostics.rigid.success)):
-            failure = f"the body's ODE solve failed after t = {last_time:.3f} s"
-        if failure:
-            break
-        times.append(float(state.fluid.time))
-        positions.append(np.asarray(state.bodies.position[0]))
-        angles.append(float(state.bodies.orientation[0]))
-        forces.append(np.asarray(diagnostics.fluid_force[:, 0]).mean(axis=0))
-    times, positions, angles, forces = map(np.asarray, (times, positions, angles, forces))
-    draft = depth - (positions[:, 1] - height / 2)
-    late = times > times[-1] / 2
-    mean_draft = float(np.mean(draft[late]))
+    config, state, failure, equilibrium = run.config, run.state, run.failure, run.equilibrium_draft
+    times, angles, draft, forces = (run.series[name] for name in ("time", "angle", "draft", "fluid_force"))
 
     args.out.mkdir(parents=True, exist_ok=True)
     with h5py.File(args.out / "floating_box.h5", "w") as f:
@@ -95,7 +57,7 @@ def main(argv=None):
         f.attrs["tilt_deg"] = args.tilt_deg
         group = f.create_group("body")
         group["time"] = times
-        group["position"] = positions
+        group["position"] = run.series["position"]
         group["angle"] = angles
         group["draft"] = draft
         group["fluid_force"] = forces
@@ -136,17 +98,8 @@ def main(argv=None):
     figure.savefig(args.out / "snapshot.png", dpi=100)
     plt.close(figure)
 
-    metrics = {
-        "mean_draft_m": mean_draft,
-        "equilibrium_draft_m": equilibrium,
-        "draft_error": mean_draft / equilibrium - 1.0,
-        "max_angle_deg": float(np.degrees(np.max(np.abs(angles)))),
-        "mean_vertical_force_N_per_m": float(np.mean(forces[late, 1])),
-        "weight_N_per_m": args.density * 9.81 * 0.2 * height,
-        "steps": chunks * chunk,
-        "particles": int(np.sum(np.asarray(particles.active))),
-        "wall_time_s": time.perf_counter() - started,
-    }
+    metrics = floating_metrics(run) | {"wall_time_s": time.perf_counter() - started}
+    mean_draft = metrics["mean_draft_m"]
     print(
         f"floating box: mean draft {mean_draft * 1e3:.2f} mm vs {equilibrium * 1e3:.2f} mm "
         f"({metrics['draft_error']:+.1%}), max angle {metrics['max_angle_deg']:.2f}°, "
