@@ -2,7 +2,8 @@
 
 The default (200 m cells, 30 minutes of tsunami) finishes in about a minute on two CPU cores. Writes
 ``okada_bay.h5`` (gauges, interface series across the bay, maximum-elevation map), ``max_elevation.png``
-and ``gauges.png`` into ``--out`` and, with ``--json PATH``, the run's metrics.
+and ``gauges.png`` into ``--out`` and, with ``--json PATH``, the run's metrics
+(:func:`swe.scenes.bay_metrics`; the scene is :func:`swe.scenes.okada_bay_scene`).
 """
 
 import argparse
@@ -10,39 +11,14 @@ import json
 import time
 from pathlib import Path
 
-import jax.numpy as jnp
 import matplotlib
 import numpy as np
 
-from swe import GaugeFile, run, water_volume
-from swe.scenes import COAST, GAUGE_NAMES, GAUGE_POINTS, bay_scene
+from swe import GaugeFile, run
+from swe.scenes import ARRIVAL_THRESHOLD, GAUGE_NAMES, GAUGE_POINTS, bay_metrics, okada_bay_scene
 
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt
-
-FAULT = dict(x=45_000.0, y=0.0, depth=10_000.0, strike=0.0, dip=15.0, rake=90.0, length=30_000.0, width=15_000.0)
-"""This experiment's fault without its slip: a moderate thrust 30 km x 15 km, centroid 10 km deep (``--slip`` 5 m
-by default), where ``swe.scenes.bay_scene`` defaults to the larger Utatsu source ``UTATSU_FAULT``."""
-ARRIVAL_THRESHOLD = 0.05
-
-
-def build_scene(cell_size: float, slip: float, manning: float):
-    """Grid, config, params, initial state and gauges of the bay scene at ``cell_size`` (m): ``swe.scenes.bay_scene``
-    with this experiment's fault and the interface line across the bay halfway in, sampled every 5 s."""
-    return bay_scene(
-        cell_size,
-        slip,
-        manning=manning,
-        fault=FAULT,
-        interface_x=COAST.coast_x - 0.5 * COAST.bay_length,
-        sample_interval=5.0,
-        dtype=jnp.float32,
-    )
-
-
-def _arrival(times, series):
-    above = np.nonzero(series > ARRIVAL_THRESHOLD)[0]
-    return float(times[above[0]]) if above.size else None
 
 
 def plot_maximum(config, params, state, path: Path):
@@ -95,11 +71,11 @@ def main(argv=None) -> dict:
     parser.add_argument("--no-progress", action="store_true", help="hide the progress bar")
     args = parser.parse_args(argv)
 
-    config, params, state, gauges, fault = build_scene(args.cell_size, args.slip, args.manning)
+    scene = okada_bay_scene(args.cell_size, args.slip, args.manning)
+    config, params, state, gauges = scene.config, scene.params, scene.state, scene.gauges
     chunk = gauges.cadence * 60
     steps = int(np.ceil(args.duration / config.time_step / chunk)) * chunk
     args.out.mkdir(parents=True, exist_ok=True)
-    volume_before = float(water_volume(config, state, params))
     started = time.perf_counter()
     with GaugeFile(
         args.out / "okada_bay.h5", config, gauges, params, extra={"scene": "okada_bay", "fault_slip": args.slip}
@@ -118,42 +94,7 @@ def main(argv=None) -> dict:
         output.finish(result.state, params)
     wall = time.perf_counter() - started
     result.raise_for_failure()
-
-    depth = np.asarray(params.depth)
-    highest = np.asarray(result.state.maximum_elevation)
-    x, _ = config.grid.mesh()
-    flooded_land = (depth < 0.0) & (depth + highest > config.minimum_depth)
-    in_bay = np.abs(config.grid.mesh()[1]) < 0.5 * COAST.bay_mouth_width
-    bay_land = flooded_land & in_bay & (x < COAST.coast_x)
-    metrics = {
-        "cells": config.grid.nx * config.grid.ny,
-        "cell_size_m": args.cell_size,
-        "time_step_s": config.time_step,
-        "steps": steps,
-        "simulated_s": float(result.state.time),
-        "wall_s": wall,
-        "cell_updates_per_s": config.grid.nx * config.grid.ny * steps / wall,
-        "max_courant": result.courant,
-        "fault": {
-            name: float(getattr(fault, name))
-            for name in ("x", "y", "depth", "strike", "dip", "rake", "slip", "length", "width")
-        },
-        "initial_uplift_max_m": float(np.asarray(state.elevation)[depth > 0].max()),
-        "max_run_up_in_bay_m": float(highest[bay_land].max()) if bay_land.any() else 0.0,
-        "flooded_land_cells": int(flooded_land.sum()),
-        "volume_change_relative": float(water_volume(config, result.state, params)) / volume_before - 1.0,
-        "gauges": {
-            name: {
-                "max_elevation_m": float(result.records.point_elevation[:, index].max()),
-                "arrival_s": _arrival(result.times, result.records.point_elevation[:, index]),
-            }
-            for index, name in enumerate(GAUGE_NAMES)
-        },
-        "interface_max_elevation_m": float(result.records.line_elevation.max()),
-        "interface_max_speed_m_s": float(
-            np.hypot(result.records.line_velocity_x, result.records.line_velocity_y).max()
-        ),
-    }
+    metrics = bay_metrics(scene, result, steps, wall)
     plot_maximum(config, params, result.state, args.out / "max_elevation.png")
     plot_gauges(result.times, result.records, args.out / "gauges.png")
     if args.json is not None:

@@ -11,12 +11,13 @@ from collections.abc import Mapping
 from typing import NamedTuple
 
 import jax.numpy as jnp
+import numpy as np
 
 from swe.bathymetry import SyntheticCoast, synthetic_coast
 from swe.boundary import Boundaries
 from swe.gauges import Gauges
 from swe.grid import Grid
-from swe.leapfrog import SWEConfig, SWEParams, SWEState, initial_state, stable_time_step
+from swe.leapfrog import SWEConfig, SWEParams, SWEState, initial_state, stable_time_step, water_volume
 from swe.okada import Fault, initial_elevation
 
 COAST = SyntheticCoast()
@@ -27,6 +28,13 @@ UTATSU_FAULT = dict(x=42_000.0, y=0.0, depth=6_000.0, strike=0.0, dip=15.0, rake
 (north, running past both open edges of the grid) and 24 km down dip, centroid 6 km deep (top edge 2.9 km) and
 32 km off the coast. With the default 40 m slip (the scale of the 2011 Tohoku near-trench slip) it brings a
 tsunami of about 10 m and 6 m/s into the inner bay, the order of what reached Utatsu (Minamisanriku) in 2011."""
+
+OKADA_BAY_FAULT = dict(x=45_000.0, y=0.0, depth=10_000.0, strike=0.0, dip=15.0, rake=90.0, length=30_000.0, width=15_000.0)
+"""The fault of :func:`okada_bay_scene` without its slip: a moderate thrust 30 km x 15 km, centroid 10 km deep, where
+:func:`bay_scene` defaults to the larger Utatsu source :data:`UTATSU_FAULT`."""
+
+ARRIVAL_THRESHOLD = 0.05
+"""Elevation (m) whose first crossing at a gauge is the tsunami's arrival (:func:`arrival_time`)."""
 
 GAUGE_NAMES = ("offshore", "shelf", "bay mouth", "inner bay")
 GAUGE_POINTS = ((40_000.0, 0.0), (25_000.0, 0.0), (10_000.0, 0.0), (5_000.0, 0.0))
@@ -117,3 +125,66 @@ def bay_scene(
         cadence=cadence,
     )
     return BayScene(config=config, params=params, state=state, gauges=gauges, fault=source)
+
+
+def okada_bay_scene(cell_size: float, slip: float, manning: float) -> BayScene:
+    """The bay scene at ``cell_size`` (m) with :data:`OKADA_BAY_FAULT` slipping ``slip`` (m), Manning n ``manning``,
+    in float32, the interface line across the bay halfway in, sampled every 5 s."""
+    return bay_scene(
+        cell_size,
+        slip,
+        manning=manning,
+        fault=OKADA_BAY_FAULT,
+        interface_x=COAST.coast_x - 0.5 * COAST.bay_length,
+        sample_interval=5.0,
+        dtype=jnp.float32,
+    )
+
+
+def arrival_time(times, series, threshold: float = ARRIVAL_THRESHOLD) -> float | None:
+    """The first sample time (s) at which ``series`` (m) exceeds ``threshold``; None if it never does."""
+    above = np.nonzero(series > threshold)[0]
+    return float(times[above[0]]) if above.size else None
+
+
+def bay_metrics(scene: BayScene, result, steps: int, wall: float) -> dict:
+    """The figures of a bay run ``result`` (:class:`swe.RunResult`) of ``steps`` steps from ``scene`` in ``wall`` s:
+    size and speed, the largest Courant number, the fault, the initial uplift (m), the highest run-up on the bay's
+    land (m), the flooded land cells, the relative change of the water volume, and per gauge the highest elevation
+    (m) and the arrival (s, :func:`arrival_time`); the interface line's highest elevation (m) and speed (m/s)."""
+    config, params, state, fault = scene.config, scene.params, scene.state, scene.fault
+    depth = np.asarray(params.depth)
+    highest = np.asarray(result.state.maximum_elevation)
+    x, y = config.grid.mesh()
+    flooded_land = (depth < 0.0) & (depth + highest > config.minimum_depth)
+    in_bay = np.abs(y) < 0.5 * COAST.bay_mouth_width
+    bay_land = flooded_land & in_bay & (x < COAST.coast_x)
+    return {
+        "cells": config.grid.nx * config.grid.ny,
+        "cell_size_m": config.grid.dx,
+        "time_step_s": config.time_step,
+        "steps": steps,
+        "simulated_s": float(result.state.time),
+        "wall_s": wall,
+        "cell_updates_per_s": config.grid.nx * config.grid.ny * steps / wall,
+        "max_courant": result.courant,
+        "fault": {
+            name: float(getattr(fault, name))
+            for name in ("x", "y", "depth", "strike", "dip", "rake", "slip", "length", "width")
+        },
+        "initial_uplift_max_m": float(np.asarray(state.elevation)[depth > 0].max()),
+        "max_run_up_in_bay_m": float(highest[bay_land].max()) if bay_land.any() else 0.0,
+        "flooded_land_cells": int(flooded_land.sum()),
+        "volume_change_relative": float(water_volume(config, result.state, params))
+        / float(water_volume(config, state, params))
+        - 1.0,
+        "gauges": {
+            name: {
+                "max_elevation_m": float(result.records.point_elevation[:, index].max()),
+                "arrival_s": arrival_time(result.times, result.records.point_elevation[:, index]),
+            }
+            for index, name in enumerate(GAUGE_NAMES)
+        },
+        "interface_max_elevation_m": float(result.records.line_elevation.max()),
+        "interface_max_speed_m_s": float(np.hypot(result.records.line_velocity_x, result.records.line_velocity_y).max()),
+    }
