@@ -15,7 +15,8 @@ docs/output.md, "Particle runs"):
   interior fluid particles (those not on the free surface); density_deviation_deep the same over the
   particles of the pressure metric (deeper than 3 spacings);
 * particles_left_tank: fluid particles outside the tank (beyond a side wall or below the floor);
-* kinetic_energy: fluid kinetic energy (J, per metre of depth in 2D) after every chunk: first, last, max.
+* kinetic_energy: fluid kinetic energy (J, per metre of depth in 2D) after every chunk: first, last, max
+  (``sphjax.scenes.hydrostatic_metrics``).
 """
 
 from __future__ import annotations
@@ -27,7 +28,6 @@ import time
 from pathlib import Path
 
 import jax
-import jax.numpy as jnp
 import matplotlib
 import numpy as np
 
@@ -73,76 +73,6 @@ def parse_args(argv=None):
     if not 0.0 <= args.relaxation <= 1.0:
         parser.error(f"--relaxation: alpha must lie in [0, 1], got {args.relaxation}")
     return args
-
-
-def kinetic_energy(state, params, config) -> float:
-    """Fluid kinetic energy 1/2 rho0 V sum |u|^2 (J; per metre of depth in 2D), V = dx^d."""
-    fluid = np.asarray(state.particles.is_fluid)
-    velocity = np.asarray(state.particles.velocity, dtype=np.float64)[fluid]
-    return float(0.5 * float(params.density) * config.spacing**config.dim * np.sum(velocity**2))
-
-
-def interior_density(state, params, config):
-    """Summation density of the final state and the interior-fluid mask (fluid not on the free surface)."""
-    particles = state.particles
-    neighbors_capacity, cell_capacity = config.capacities
-    neighbors = sphjax.build_neighbor_list(
-        particles.position, particles.active, config.grid, neighbors_capacity, cell_capacity
-    )
-    if bool(neighbors.overflow):
-        raise RuntimeError("neighbour list overflowed while measuring the final density; enlarge the capacities")
-    kernel, h = config.kernel_function, config.smoothing_length
-    pairs = sphjax.make_pairs(particles.position, neighbors, kernel, h)
-    volume = config.particle_volume
-    self_weight = kernel.value(jnp.zeros(()), h)
-    density = sphjax.summation_density(pairs, params.density * volume, self_weight)
-    surface = sphjax.free_surface(pairs, particles, volume, config.free_surface_threshold)
-    interior = np.asarray(particles.is_fluid & ~surface)
-    return np.asarray(density, dtype=np.float64), interior
-
-
-def measure(state, params, config, depth: float, width: float, energy: list[tuple[float, float]]) -> dict:
-    particles = state.particles
-    position = np.asarray(particles.position, dtype=np.float64)
-    pressure = np.asarray(particles.pressure, dtype=np.float64)
-    fluid = np.asarray(particles.is_fluid)
-    rho0 = float(params.density)
-    g = float(-np.asarray(params.gravity)[-1])
-    dx = config.spacing
-    height = position[:, -1]
-    expected = rho0 * g * (depth - height)
-    deep = fluid & (depth - height > 3 * dx)
-    error = (pressure - expected)[deep] / (rho0 * g * depth)
-    density, interior = interior_density(state, params, config)
-    deviation = np.abs(density[interior] - rho0) / rho0
-    deep_deviation = np.abs(density[deep] - rho0) / rho0
-    horizontal = position[:, :-1]
-    outside = np.any((horizontal < 0.0) | (horizontal > width), axis=1) | (height < 0.0)
-    energies = np.array([e for _, e in energy])
-    return {
-        "pressure_rms_error": float(np.sqrt(np.mean(error**2))),
-        "pressure_max_error": float(np.max(np.abs(error))),
-        "pressure_mean_error": float(np.mean(error)),
-        "pressure_error_particles": int(deep.sum()),
-        "density_deviation": {
-            "mean": float(np.mean(deviation)),
-            "max": float(np.max(deviation)),
-            "particles": int(interior.sum()),
-        },
-        "density_deviation_deep": {
-            "mean": float(np.mean(deep_deviation)),
-            "max": float(np.max(deep_deviation)),
-            "particles": int(deep.sum()),
-        },
-        "particles_left_tank": int((outside & fluid).sum()),
-        "kinetic_energy": {
-            "first": float(energies[0]),
-            "last": float(energies[-1]),
-            "max": float(energies.max()),
-            "time_of_max": float(energy[int(np.argmax(energies))][0]),
-            "history": [[t, e] for t, e in energy],
-        },
-    }
 
 
 def plot(state, params, config, depth: float, width: float, path: Path) -> None:
@@ -233,7 +163,7 @@ def main(argv=None) -> dict:
 
         def callback(state, diagnostics):
             writer.snapshot(state)
-            energy.append((float(state.time), kinetic_energy(state, params, config)))
+            energy.append((float(state.time), scenes.kinetic_energy(state, params, config)))
 
         simulate_started = time.perf_counter()
         state, config, history = sphjax.simulate(
@@ -242,7 +172,7 @@ def main(argv=None) -> dict:
         simulate_time = time.perf_counter() - simulate_started
         writer.snapshot(state, force=True)
         writer.diagnostics(history, config=config)
-    metrics = measure(state, params, config, args.depth, width, energy)
+    metrics = scenes.hydrostatic_metrics(state, params, config, args.depth, width, energy)
     png = args.out / "hydrostatic.png"
     plot(state, params, config, args.depth, width, png)
     metrics.update(
