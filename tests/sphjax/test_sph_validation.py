@@ -1,4 +1,9 @@
-"""Physics validation of the ISPH step: still water, the 2D dam break against Martin & Moyce, a 3D dam break."""
+"""Physics validation of the ISPH step: still water, the 2D dam break against Martin & Moyce, a 3D dam break.
+
+Every run here must have converged every pressure solve (``ppe_converged``); the tanks are closed, so the fluid
+count is constant by construction (the step never changes ``active`` or ``kind``) and is not checked: what is
+checked instead is that the water stays inside the tank's walls.
+"""
 
 import functools
 
@@ -68,14 +73,14 @@ def test_still_water_density_deviation_below_one_percent(still_water):
     assert np.mean(np.abs(density[deep] - 1000.0)) / 1000.0 < 0.01
 
 
-def test_still_water_stays_in_tank(still_water):
+def test_still_water_stays_in_tank_and_every_pressure_solve_converged(still_water):
     scene, state, _, diagnostics, _ = still_water
     fluid = np.asarray(state.particles.is_fluid)
     x, y = np.asarray(state.particles.position)[fluid].T
     width = scene.description["width"]
     assert np.all((x > 0) & (x < width) & (y > 0))
-    assert fluid.sum() == scene.description["fluid_particles"]
     assert not diagnostics["nonfinite"].any()
+    assert diagnostics["ppe_converged"].all()
 
 
 def test_still_water_kinetic_energy_stays_bounded(still_water_held):
@@ -115,14 +120,18 @@ def dam_break_2d(request):
 
     steps = int(round(0.685 / scene.config.dt))
     chunk = max(1, int(round(0.015 / scene.config.dt)))
-    simulate(scene.state, scene.params, scene.config, steps=steps, chunk=chunk, callback=record, progress=False)
-    return np.asarray(history)
+    _, _, diagnostics = simulate(
+        scene.state, scene.params, scene.config, steps=steps, chunk=chunk, callback=record, progress=False
+    )
+    return np.asarray(history), diagnostics
 
 
 def test_dam_break_front_against_martin_moyce(dam_break_2d):
     """a/40 at CFL 0.1, both free-surface conditions: within 10 % RMS over 0.4 <= T <= 3, with and
     without the +0.175 gate shift (at CFL 0.2 the unshifted front leads by 0.101 with the held surface)."""
-    T, Z = dam_break_2d.T
+    history, diagnostics = dam_break_2d
+    assert diagnostics["ppe_converged"].all()
+    T, Z = history.T
     shifted = front_rms(T, Z, shift=0.175)
     unshifted = front_rms(T, Z, shift=0.0)
     assert shifted < 0.10
@@ -130,9 +139,12 @@ def test_dam_break_front_against_martin_moyce(dam_break_2d):
     assert np.all(np.diff(Z[T > 0.4]) >= -0.02)
 
 
+@pytest.mark.filterwarnings("ignore:CFL number:RuntimeWarning")
 def test_dam_break_3d_runs_one_second_inside_the_tank():
-    """1 s at the default CFL, a/10: the fluid count is exact, everything stays finite, and after
-    every chunk of 10 steps no fluid particle lies outside the tank's inner walls (4a x a/2 x 2.5a)."""
+    """1 s at the default CFL, a/10: everything stays finite, every pressure solve converges, and after
+    every chunk of 10 steps no fluid particle lies outside the tank's inner walls (4a x a/2 x 2.5a).
+    The run-up jet on the right wall reaches CFL 0.27 against the limit (docs/accuracy.md, "3D dam break, 1 s"),
+    so the CFL warning is expected here."""
     breadth = 0.5
     scene = dam_break(dim=3, resolution=10, breadth=breadth)
     a = scene.description["column"]
@@ -151,7 +163,9 @@ def test_dam_break_3d_runs_one_second_inside_the_tank():
     )
     assert float(state.time) >= 1.0
     fluid = np.asarray(state.particles.is_fluid)
-    assert fluid.sum() == scene.description["fluid_particles"]
     assert not diagnostics["nonfinite"].any()
+    assert diagnostics["ppe_converged"].all()
+    # the expected CFL excess stays where it was measured: 0.27 at most (docs/accuracy.md), bound 0.3
+    assert diagnostics["cfl"].max() < 0.3
     assert outside == [0] * (steps // chunk)
     assert np.max(np.asarray(state.particles.position)[fluid, 0]) > 1.5
