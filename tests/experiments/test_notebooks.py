@@ -53,11 +53,20 @@ def last_json_line(notebook) -> dict:
 
 
 def check_bridge_washaway(figures: dict) -> None:
-    # the forward-mode derivative through the particle stage agrees with central differences (issue 5: ≤ 1e-2)
+    # The forward-mode derivative through the particle stage (float64) against central differences of the same
+    # displacement, run as separate forward passes at v ± h: the total along (1, 1), and each of the two partial
+    # derivatives (face inflow, water body) against its own central difference. (The notebook's jvp total is
+    # the sum of the two jvp partials by definition, so comparing those is no check.) Measured at 1 m, T = 0.8 s,
+    # h = 1e-4 m/s: relative differences 2.7e-5 (total), 1.0e-5 (face, 0.0266 m per m/s), 3.6e-5 (body,
+    # 0.418 m per m/s). Bound 1e-3 each, tighter than issue 5's 1e-2 (the notebook notes that at the seed's own
+    # solver tolerances the derivative is off by about 2 %, which this bound would catch).
     assert figures["finite_difference"] != 0.0
-    assert figures["jvp"] == pytest.approx(figures["finite_difference"], rel=1e-2)
-    assert figures["relative_error"] <= 1e-2
-    assert figures["jvp"] == pytest.approx(figures["jvp_face"] + figures["jvp_body"], rel=1e-12)
+    assert figures["jvp"] == pytest.approx(figures["finite_difference"], rel=1e-3)
+    assert figures["relative_error"] <= 1e-3
+    for part in ("face", "body"):
+        jvp, difference = figures[f"jvp_{part}"], figures[f"finite_difference_{part}"]
+        assert difference != 0.0, part
+        assert jvp == pytest.approx(difference, rel=1e-3), part
     # the impact has moved the deck landward; a faster inflow moves it further
     assert figures["displacement_m"] > 0.0
     assert figures["jvp"] > 0.0
@@ -104,4 +113,6 @@ def test_notebook_executes(path, tmp_path, monkeypatch):
     client.execute()  # raises CellExecutionError naming the cell on any error
     print(f"{path.name}: executed in {time.perf_counter() - began:.0f} s")
     if path.stem in CHECKS:
-        CHECKS[path.stem](last_json_line(notebook))
+        figures = last_json_line(notebook)
+        print(f"{path.name}: {json.dumps(figures)}")
+        CHECKS[path.stem](figures)
