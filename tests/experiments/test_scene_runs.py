@@ -12,7 +12,9 @@ from coupling.scene_config import load_scene
 
 
 def test_particles_only_tank_runs_without_inflow_or_deck(tmp_path):
-    """The dam-break tank: no face, no outflow, no deck; the water stays in the closed tank."""
+    """The dam-break tank: no face, no outflow, no deck; the water stays in the closed tank (its walls, not a
+    count: the step never changes ``active`` or ``kind``, so a closed tank's fluid count cannot change) and every
+    pressure solve converged."""
     scene = load_scene(SCENES / "dam_break.toml")
     scene = dataclasses.replace(scene, duration=0.15)
     outcome = run(scene, tmp_path, progress=False)
@@ -22,8 +24,7 @@ def test_particles_only_tank_runs_without_inflow_or_deck(tmp_path):
     assert stage.stage.inflow is None and stage.stage.coupled is None
     particles = stage.result.state.particles
     fluid = np.asarray(particles.is_fluid)
-    start = np.asarray(stage.stage.state.particles.is_fluid)
-    assert fluid.sum() == start.sum()
+    assert stage.result.diagnostics["fluid.ppe_converged"].all()
     position = np.asarray(particles.position)[fluid]
     assert position[:, 0].min() > 0.0 and position[:, 0].max() < scene.particles[0].length
     with h5py.File(tmp_path / "utatsu_bridge.h5") as f:
