@@ -37,6 +37,7 @@ def _run(seconds, **scene):
                 "fluid": d.fluid_force[0],
                 "indentation": d.rigid.indentation[0],
                 "success": d.rigid.success,
+                "ppe_converged": d.fluid.ppe_converged,
                 "nonfinite": d.fluid.nonfinite,
                 "out_of_domain": d.fluid.out_of_domain,
             }
@@ -59,6 +60,7 @@ def test_block_sinks_lands_and_comes_to_rest(concrete_block):
     s = concrete_block
     assert not s["nonfinite"].any() and s["out_of_domain"].max() == 0
     assert s["success"].all()
+    assert s["ppe_converged"].all()
     late = s["time"] > s["time"][-1] / 2
     assert s["indentation"][0] < 0 < s["indentation"][late].min()
     assert s["indentation"][late].max() < 1e-3 * SPACING
@@ -73,18 +75,22 @@ def test_block_sinks_lands_and_comes_to_rest(concrete_block):
 
 
 def test_resting_contact_force_is_the_submerged_weight(concrete_block):
+    """Measured −0.9 % (141.02 against 142.25 N/m, docs/accuracy.md "A block sinking onto the bed"; −1.5 % with
+    three layers of water beneath instead of two): bound 2 %."""
     s = concrete_block
     late = s["time"] > s["time"][-1] / 2
     submerged = (2450.0 - WATER) * GRAVITY * 0.1 * 0.1
-    assert np.mean(s["contact"][late, 1]) == pytest.approx(submerged, rel=0.05)
+    assert np.mean(s["contact"][late, 1]) == pytest.approx(submerged, rel=0.02)
     assert np.abs(np.mean(s["contact"][late, 0])) < 1e-6 * submerged
 
 
 def test_on_a_flush_bed_the_water_above_presses_the_block_down():
+    """Measured −0.9 % over this 1 s run (−1.2 % over 2 s, docs/accuracy.md): bound 2 %."""
     s = _run(1.0, density=2000.0, bed_level=0.0)
     assert s["success"].all() and not s["nonfinite"].any()
+    assert s["ppe_converged"].all()
     late = s["time"] > s["time"][-1] / 2
     weight = 2000.0 * GRAVITY * 0.1 * 0.1
     above = WATER * GRAVITY * (DEPTH - 0.1) * 0.1
-    assert np.mean(s["contact"][late, 1]) == pytest.approx(weight + above, rel=0.05)
+    assert np.mean(s["contact"][late, 1]) == pytest.approx(weight + above, rel=0.02)
     assert np.mean(s["fluid"][late, 1]) < 0.0
