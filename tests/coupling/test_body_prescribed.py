@@ -8,8 +8,9 @@ D = 0.2 m at D/dx = 8 (`coupling.prescribed_motion`, `coupling.scenes.moving_squ
 Reference: SPHERIC test 6 gives C_d ≈ 1.5–2 after start-up at Re = 100 (total drag, closed box). Measured here
 (pressure drag only, free surface under gravity): mean 2.13 over 1.5 ≤ t* ≤ 4 (2.17 to t* = 5; 2.2 at D/dx = 10;
 2.23 with the surface 5.5 D above the square instead of 2 D, so it is not the free surface). The reference band is
-therefore **not met** (≈ 10 % above its upper end); the test holds the mean to [1.5, 2.5], which a wrong sign,
-area or volume factor in the force sum (a factor of 2 or more) cannot pass.
+therefore **not met** (≈ 10 % above its upper end); the test holds the mean to what the method gives, 2.13, with
+a margin that covers its own spread over run length, depth and resolution (2.13–2.28): [2.0, 2.3], so a drag 6 %
+lower or 8 % higher than measured fails (a wrong sign, area or volume factor, a factor of 2 or more, by far).
 """
 
 import numpy as np
@@ -47,13 +48,15 @@ def test_force_history_is_smooth(square):
     assert metrics["rms_step_change_over_mean_drag"] < 0.15
 
 
-def test_drag_coefficient_is_of_the_reference_order(square):
+def test_drag_coefficient_is_the_measured_one_near_the_reference(square):
     metrics, series = square
-    assert 1.5 <= metrics["mean_drag_coefficient"] <= 2.5
+    # measured 2.13 (docs/accuracy.md, "t* ≤ 4 — the test"); SPHERIC 1.5–2 is not met, see the module docstring
+    assert 2.0 <= metrics["mean_drag_coefficient"] <= 2.3
     late = series["t_star"] >= STARTED
     assert np.all(series["drag_coefficient"][late] > 0.0)
 
 
 def test_lift_on_the_moving_square_is_its_buoyancy(square):
     metrics, _ = square
+    # measured 1.028 (docs/accuracy.md); bound 5 %
     assert metrics["mean_lift_over_buoyancy"] == pytest.approx(1.0, abs=0.05)
