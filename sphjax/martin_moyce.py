@@ -121,7 +121,7 @@ def front_rms(T_sim, Z_sim, shift: float = 0.0, t_range=T_RANGE, data=None) -> f
     experiments/peers/jaxsph (a/40) scores 0.125 / 0.042 against the table's 0.118 / 0.035 for the
     same code. The alternatives miss by far more: an absolute RMS in Z units gives 0.29 / 0.09
     (Z ~ 1-3.7 on the compared points), and shifting the other way (Zs(T + shift)) 0.21.
-    tests/experiments pin the behaviour.
+    tests/sphjax/test_martin_moyce.py pins the behaviour.
 
     ``data`` = ``(T, Z)`` overrides the CSV (default: :func:`load_martin_moyce`). Raises
     ``ValueError`` if the simulation does not cover every time the comparison needs (no
