@@ -3,7 +3,7 @@ VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 
-.PHONY: run test install clean
+.PHONY: run test validate install clean
 
 $(BIN)/python:
 	$(PYTHON) -m venv $(VENV)
@@ -19,7 +19,10 @@ run: $(STAMP)
 	$(BIN)/python -m experiments.utatsu_bridge
 
 test: $(STAMP)
-	$(BIN)/python -m pytest -n 2 --dist loadfile -q
+	$(BIN)/python -m pytest -n 2 --dist loadfile -q -m "not validate"
+
+validate: $(STAMP)
+	$(BIN)/python -m pytest -n 2 --dist loadfile -q -m validate
 
 clean:
 	rm -rf $(VENV) build *.egg-info

@@ -18,6 +18,8 @@ import pytest
 
 from coupling.prescribed_motion import SPEED, STARTED, run_moving_square
 
+pytestmark = pytest.mark.validate
+
 
 @pytest.fixture(scope="module")
 def square():

@@ -11,6 +11,8 @@ import pytest
 from coupling.run import run
 from coupling.scene_config import SceneConfig
 
+pytestmark = pytest.mark.validate
+
 STILL = 16.9
 
 SCENE = {

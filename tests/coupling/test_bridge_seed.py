@@ -57,6 +57,7 @@ def slow(tmp_path_factory):
 # ---- the seed's inflow: lifted, pushed off its piers, turned landward -----------------------------
 
 
+@pytest.mark.validate
 def test_regression_fast_inflow_lifts_the_deck_over_its_shear_keys(fast):
     """Regression check, not validation: pins the current verdict at 0.5 m, which docs/accuracy.md shows is not
     converged (at 0.35 and 0.3 m the deck rises 0.21 and 0.13 m and stays behind its keys). To leave its piers landward the deck must rise over the shear keys: nominally they reach
@@ -72,6 +73,7 @@ def test_regression_fast_inflow_lifts_the_deck_over_its_shear_keys(fast):
     assert lift > max(nominal, lattice), f"max lift {lift:.3f} m does not clear the shear keys ({nominal}, {lattice} m)"
 
 
+@pytest.mark.validate
 def test_regression_fast_inflow_pushes_the_deck_landward_off_its_piers(fast):
     """Regression check, not validation: pins the current verdict at 0.5 m ("washed away"), which
     docs/accuracy.md shows is not converged (at 0.35 m the deck slides to its keys and is held). Off its piers: the centre has moved landward (+x) by more than half the pier cap's width, so
@@ -82,6 +84,7 @@ def test_regression_fast_inflow_pushes_the_deck_landward_off_its_piers(fast):
     assert fast["result"]["washed_away"] is True
 
 
+@pytest.mark.validate
 def test_regression_fast_inflow_turns_the_deck_landward(fast):
     """Regression check, not validation: pins the current verdict at 0.5 m, which docs/accuracy.md shows is not
     converged (at 0.35 and 0.3 m the largest rotation is 3.0° and 1.1°). Landward overturning is clockwise with x landward and z up: a negative angle. More than 10°:
@@ -96,6 +99,7 @@ def test_regression_fast_inflow_turns_the_deck_landward(fast):
     assert rotation.max() < -0.2 * rotation.min(), "the deck turned seaward as much as landward"
 
 
+@pytest.mark.validate
 def test_wiring_recorded_rotation_sign_agrees_with_the_particles(fast):
     """Wiring check of the sign convention (the body's particles are placed from its rigid state, so this is
     not an independent measurement of the rotation). The recorded angle is the tilt of the deck's particles: the section is symmetric about its
@@ -113,6 +117,7 @@ def test_wiring_recorded_rotation_sign_agrees_with_the_particles(fast):
     assert tilt == pytest.approx(final, abs=0.5)
 
 
+@pytest.mark.validate
 def test_fast_inflow_force_against_the_momentum_flux(fast):
     """The water's peak horizontal force (50 ms mean, per metre) against ρ u² h over the deck's
     depth h (girders, slab and curbs: 2.1 m), 210 kN/m. The load is the part of the answer that agrees
@@ -131,6 +136,7 @@ def test_fast_inflow_force_against_the_momentum_flux(fast):
 # ---- a slow inflow: the deck stays on its piers -----------------------------------------------------
 
 
+@pytest.mark.validate
 def test_slow_inflow_leaves_the_deck_on_its_piers(slow):
     series = slow["series"]
     assert np.abs(series["displacement"]).max() < 0.03, "the deck moved more than 3 cm"
@@ -138,6 +144,7 @@ def test_slow_inflow_leaves_the_deck_on_its_piers(slow):
     assert slow["result"]["washed_away"] is False
 
 
+@pytest.mark.validate
 def test_slow_inflow_deck_is_carried_by_its_bearings(slow):
     """The deck stays within 1 mm of its seat: concrete Hertz pads indent by about 0.1 mm under its weight.
     The balance of the bearings' contact force and the water's vertical force with the weight m g is a wiring
@@ -165,6 +172,7 @@ KEYS = (
 )
 
 
+@pytest.mark.validate
 @pytest.mark.parametrize("name", ["fast", "slow"])
 def test_summary_keys_exist_and_are_finite(name, request):
     run = request.getfixturevalue(name)
@@ -183,6 +191,7 @@ def test_summary_keys_exist_and_are_finite(name, request):
     assert json.loads(json.dumps(result)) == result
 
 
+@pytest.mark.validate
 @pytest.mark.parametrize("name", ["fast", "slow"])
 def test_outputs_are_written(name, request):
     run = request.getfixturevalue(name)

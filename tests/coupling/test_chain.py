@@ -149,6 +149,7 @@ SMALL_DECK = {
 }
 
 
+@pytest.mark.validate
 def test_deck_displacement_is_differentiable_in_the_fault_slip():
     """d(deck x displacement)/d(slip) through every stage in float64 against central differences."""
     runup_time, structure_time = 1.0, 0.3

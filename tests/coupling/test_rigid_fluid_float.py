@@ -124,6 +124,7 @@ def tilted_fine():
     return _float(0.0125, 2.0, tilt_deg=10.0)
 
 
+@pytest.mark.validate
 def test_fine_rectangle_floats_at_half_draft_and_rights_itself(tilted_fine):
     """dx = H/8, tilted by 10°: the mean draft over the second second is H/2 within 3 % (measured −1.6 %,
     docs/accuracy.md; the draft error falls from −27 % at H/2 and −9.0 % at H/4, so this is the converging

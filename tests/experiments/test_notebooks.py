@@ -95,7 +95,7 @@ def test_stored_notebook_has_no_outputs_and_matches_its_jupytext_source(path):
         )
 
 
-@pytest.mark.slow
+@pytest.mark.validate
 @pytest.mark.parametrize("path", stored_notebooks(), ids=lambda p: p.stem)
 def test_notebook_executes(path, tmp_path, monkeypatch):
     monkeypatch.setenv("BRIDGE_WASHAWAY_OUT", str(tmp_path / "output"))

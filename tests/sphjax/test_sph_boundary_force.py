@@ -19,6 +19,8 @@ from sphjax import (
     wall_layers,
 )
 
+pytestmark = pytest.mark.validate
+
 SPACING, DEPTH, SIDE, RHO_G = 0.025, 0.5, 0.1, 1000.0 * 9.81
 
 

@@ -126,6 +126,7 @@ def dam_break_2d(request):
     return np.asarray(history), diagnostics
 
 
+@pytest.mark.validate
 def test_dam_break_front_against_martin_moyce(dam_break_2d):
     """a/40 at CFL 0.1, both free-surface conditions: within 10 % RMS over 0.4 <= T <= 3, with and
     without the +0.175 gate shift (at CFL 0.2 the unshifted front leads by 0.101 with the held surface)."""
@@ -139,6 +140,7 @@ def test_dam_break_front_against_martin_moyce(dam_break_2d):
     assert np.all(np.diff(Z[T > 0.4]) >= -0.02)
 
 
+@pytest.mark.validate
 @pytest.mark.filterwarnings("ignore:CFL number:RuntimeWarning")
 def test_dam_break_3d_runs_one_second_inside_the_tank():
     """1 s at the default CFL, a/10: everything stays finite, every pressure solve converges, and after
