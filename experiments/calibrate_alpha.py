@@ -20,173 +20,21 @@ rest for ``--duration`` seconds with each alpha. For each run the script reports
 
 It prints the table and the alpha that minimises the mean pressure error among the runs whose mean
 density deviation stays below 1 % (the maximum over particles, set by the layer on the floor, is
-printed beside it), next to ``sphjax.DEFAULT_RELAXATION``.
+printed beside it), next to ``sphjax.DEFAULT_RELAXATION``. The runs and their figures are
+``sphjax.studies.run_tank``.
 """
 
 from __future__ import annotations
 
 import argparse
 import json
-import time
-import warnings
-from functools import lru_cache
-
-import jax
-import jax.numpy as jnp
-import numpy as np
 
 import sphjax
 from sphjax.scenes import GRAVITY, hydrostatic_tank
+from sphjax.studies import run_tank
 
 ALPHAS = (0.0, 0.001, 0.005, 0.01, 0.02, 0.05, 0.1, 0.5)
 DENSITY_LIMIT = 0.01
-#: interior particles lie more than this many kernel supports (2h) below the nominal surface, so
-#: that no truncated support near the free surface enters the pressure and density figures
-INTERIOR_SUPPORTS = 2.0
-SAMPLE_SECONDS = 0.02
-
-
-@lru_cache(maxsize=16)
-def _density_function(config: sphjax.ISPHConfig):
-    """Jitted summation density (kg/m^d) of all particles for ``config``."""
-    neighbor_capacity, cell_capacity = config.capacities
-    kernel, h = config.kernel_function, config.smoothing_length
-    self_weight = float(kernel.value(jnp.zeros(()), h))
-
-    @jax.jit
-    def density(position, active, rho0):
-        neighbors = sphjax.build_neighbor_list(position, active, config.grid, neighbor_capacity, cell_capacity)
-        pairs = sphjax.make_pairs(position, neighbors, kernel, h)
-        return sphjax.summation_density(pairs, rho0 * config.particle_volume, self_weight)
-
-    return density
-
-
-def tank_snapshot(state, params, config, depth: float, width: float) -> dict:
-    """Hydrostatic pressure error, density deviation, top speed and kinetic energy of one tank state
-    (``depth`` and ``width`` of the water in m; the tank's floor is at 0 and its side walls at 0 and ``width``)."""
-    particles = state.particles
-    position = particles.position
-    rho0 = float(params.density)
-    density = np.asarray(_density_function(config)(position, particles.active, params.density))
-    x = np.asarray(position, dtype=np.float64)
-    v = np.asarray(particles.velocity, dtype=np.float64)
-    p = np.asarray(particles.pressure, dtype=np.float64)
-    fluid = np.asarray(particles.is_fluid)
-    g = float(np.linalg.norm(np.asarray(params.gravity)))
-    y = x[:, -1]
-    interior = fluid & (y < depth - INTERIOR_SUPPORTS * config.cutoff)
-    exact = rho0 * g * (depth - y[interior])
-    pressure_error = float(np.sqrt(np.mean((p[interior] - exact) ** 2)) / (rho0 * g * depth))
-    deviation = np.abs(density[interior] - rho0) / rho0
-    speed = np.linalg.norm(v[fluid], axis=1)
-    mass = rho0 * config.particle_volume
-    return {
-        "pressure_error": pressure_error,
-        "density_deviation_mean": float(deviation.mean()),
-        "density_deviation_max": float(deviation.max()),
-        "level": float(np.percentile(y[fluid], 99.5) + 0.5 * config.spacing),
-        "max_speed": float(speed.max()),
-        "kinetic_energy": float(0.5 * mass * np.sum(speed**2)),
-        "fluid_left_tank": int(np.sum(fluid & ((x < 0).any(axis=1) | (x[:, :-1] > width).any(axis=1)))),
-    }
-
-
-def run_tank(scene, duration: float, sample_seconds: float = SAMPLE_SECONDS, progress: bool = False) -> dict:
-    """Run a ``hydrostatic_tank`` scene for ``duration`` s; metrics as in the module docstring, or the failure."""
-    state, params, config = scene.state, scene.params, scene.config
-    depth, width = scene.description["depth"], scene.description["width"]
-    steps = max(1, round(duration / config.dt))
-    chunk = max(1, round(sample_seconds / config.dt))
-    samples = []
-    stamps = []
-
-    def record(current, diagnostics):
-        stamps.append((time.perf_counter(), int(current.step)))
-        if float(current.time) >= 0.75 * steps * config.dt - 1e-12:
-            samples.append(tank_snapshot(current, params, config, depth, width))
-
-    result = {"steps": steps, "dt": config.dt, "particles": int(state.particles.capacity)}
-    outcome, failure = guarded_simulate(
-        state, params, config, steps=steps, chunk=chunk, callback=record, progress=progress
-    )
-    if failure:
-        result.update(failure)
-        return result
-    final, config_out, diagnostics, result["wall_s"], result["warnings"] = outcome
-    result["stepping_s"] = stepping_seconds(stamps, steps, result["wall_s"])
-    end = tank_snapshot(final, params, config_out, depth, width)
-    mean = {k: float(np.mean([s[k] for s in samples])) for k in samples[0]} if samples else end
-    result.update(
-        ok=True,
-        pressure_error_mean=mean["pressure_error"],
-        pressure_error_end=end["pressure_error"],
-        density_deviation_mean=mean["density_deviation_mean"],
-        density_deviation_max=mean["density_deviation_max"],
-        level_end=end["level"],
-        max_speed_end=end["max_speed"],
-        kinetic_energy_end=end["kinetic_energy"],
-        fluid_left_tank=end["fluid_left_tank"],
-        **solver_statistics(diagnostics, config.ppe_rtol),
-    )
-    return result
-
-
-def guarded_simulate(state, params, config, *, steps, chunk, callback, progress=False):
-    """``sphjax.simulate`` with its warnings recorded and its refusals and failures returned as values.
-
-    Returns ((final, config, diagnostics, wall_s, warnings), None) on success and (None, failure) otherwise,
-    where ``failure`` has ok=False, the error's type and message, the failing step, wall_s and warnings.
-    """
-    t0 = time.perf_counter()
-    with warnings.catch_warnings(record=True) as caught:
-        warnings.simplefilter("always")
-        try:
-            final, config_out, diagnostics = sphjax.simulate(
-                state, params, config, steps=steps, chunk=chunk, callback=callback, progress=progress
-            )
-        except (sphjax.SimulationError, ValueError) as error:
-            return None, {
-                "ok": False,
-                "error": type(error).__name__,
-                "message": str(error),
-                "failed_step": getattr(error, "step", None),
-                "wall_s": time.perf_counter() - t0,
-                "warnings": _warnings(caught),
-            }
-    return (final, config_out, diagnostics, time.perf_counter() - t0, _warnings(caught)), None
-
-
-def solver_statistics(diagnostics: dict, rtol: float) -> dict:
-    """Pressure-solve iterations and residuals over a run, from ``sphjax.simulate``'s diagnostics."""
-    return {
-        "ppe_iterations_mean": float(np.mean(diagnostics["ppe_iterations"])),
-        "ppe_iterations_max": int(np.max(diagnostics["ppe_iterations"])),
-        "ppe_unconverged_steps": int(np.sum(~diagnostics["ppe_converged"])),
-        "ppe_residual_max": float(np.max(diagnostics["ppe_residual"])),
-        "ppe_residual_above_rtol_steps": int(np.sum(diagnostics["ppe_residual"] > rtol)),
-    }
-
-
-def stepping_seconds(stamps: list[tuple[float, int]], steps: int, wall: float) -> float:
-    """Wall time of ``steps`` steps estimated from the chunks after the first (which includes compilation).
-
-    ``stamps`` are (perf_counter, step count) pairs taken at the end of each chunk.
-    """
-    if len(stamps) < 2 or stamps[-1][1] == stamps[0][1]:
-        return wall
-    (t_first, s_first), (t_last, s_last) = stamps[0], stamps[-1]
-    return (t_last - t_first) / (s_last - s_first) * steps
-
-
-def _warnings(caught) -> list[dict]:
-    """Distinct warning categories with their count and first message."""
-    out: dict[str, dict] = {}
-    for w in caught:
-        name = w.category.__name__
-        entry = out.setdefault(name, {"category": name, "count": 0, "first": str(w.message)})
-        entry["count"] += 1
-    return list(out.values())
 
 
 def choose(rows: list[dict]) -> dict | None:

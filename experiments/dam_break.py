@@ -14,7 +14,8 @@ Writes OUT/run.h5 (snapshots after every chunk unless --snapshot-interval; + run
 pressure, walls grey), OUT/front.png (Z against T with the data), prints a summary and with --json
 the metrics (keys in docs/output.md, "Particle runs"). ``stepping_time_s`` times the simulation after
 its first chunk, which carries the compilation (``first_chunk_time_s``; ``compile_time_s`` is that
-less the mean time of a chunk).
+less the mean time of a chunk). The front is recorded by ``sphjax.studies.FrontRecorder`` and scored by
+``sphjax.martin_moyce.front_figures``.
 """
 
 from __future__ import annotations
@@ -39,6 +40,7 @@ import sphjax
 from sphjax import martin_moyce
 from sphjax import scenes
 from sphjax.io import RunWriter
+from sphjax.studies import FrontRecorder
 
 PANEL_TIMES = (0.0, 0.2, 0.4, 0.6)
 FRONT_INTERVAL = 0.015  # seconds between front samples (one chunk)
@@ -81,39 +83,6 @@ def parse_args(argv=None):
     if not 0.0 <= args.relaxation <= 1.0:
         parser.error(f"--relaxation: alpha must lie in [0, 1], got {args.relaxation}")
     return args
-
-
-class Recorder:
-    """The simulate callback: front after every chunk, HDF5 snapshots, and the states for the panels."""
-
-    def __init__(self, writer: RunWriter, dx: float, column: float, gravity: float):
-        self.writer = writer
-        self.dx, self.column, self.gravity = dx, column, gravity
-        self.front: list[tuple[float, float, float]] = []  # (t, T, Z)
-        self.panels: dict[float, dict] = {}
-
-    def keep_panel(self, state) -> None:
-        t = float(state.time)
-        dt = self.writer.config.dt
-        for target in PANEL_TIMES:
-            if target not in self.panels and t >= target - 0.5 * dt:
-                particles = state.particles
-                active = np.asarray(particles.active)
-                self.panels[target] = {
-                    "time": t,
-                    "position": np.asarray(particles.position)[active],
-                    "pressure": np.asarray(particles.pressure)[active],
-                    "kind": np.asarray(particles.kind)[active],
-                }
-
-    def __call__(self, state, diagnostics=None) -> None:
-        position = np.asarray(state.particles.position)
-        fluid = np.asarray(state.particles.is_fluid)
-        z = martin_moyce.surge_front(position[:, 0], position[:, -1], fluid, self.dx, 0.0, self.column)
-        t = float(state.time)
-        self.front.append((t, float(martin_moyce.dimensionless_time(t, self.column, self.gravity)), z))
-        self.writer.snapshot(state)
-        self.keep_panel(state)
 
 
 def plot_snapshots(panels: dict, column: float, dim: int, breadth: float | None, dx: float, path: Path) -> None:
@@ -187,17 +156,6 @@ def plot_front(T, Z, path: Path, label: str, rms: dict) -> None:
     plt.close(figure)
 
 
-def front_figures(T, Z) -> tuple[dict, dict]:
-    """front_rms without and with the gate shift; None (and the reason) where the history is too short."""
-    values, problems = {}, {}
-    for key, shift in (("unshifted", 0.0), ("shifted", martin_moyce.GATE_SHIFT)):
-        try:
-            values[key] = martin_moyce.front_rms(T, Z, shift=shift)
-        except ValueError as error:
-            values[key], problems[key] = None, str(error)
-    return values, problems
-
-
 def main(argv=None) -> dict:
     started = time.perf_counter()
     args = parse_args(argv)
@@ -236,7 +194,7 @@ def main(argv=None) -> dict:
         f"({chunk * config.dt:.4f} s), alpha = {args.relaxation}"
     )
     with RunWriter(h5_path, config, params, description, interval=args.snapshot_interval) as writer:
-        recorder = Recorder(writer, dx, a, gravity)
+        recorder = FrontRecorder(writer, dx, a, gravity, PANEL_TIMES)
         writer.snapshot(scene.state)
         recorder.keep_panel(scene.state)
         progress = not args.no_progress
@@ -263,7 +221,7 @@ def main(argv=None) -> dict:
     front = [(0.0, 0.0, 1.0)] + recorder.front
     T = np.array([f[1] for f in front])
     Z = np.array([f[2] for f in front])
-    rms, problems = front_figures(T, Z)
+    rms, problems = martin_moyce.front_figures(T, Z)
     label = f"sphjax ISPH {args.dim}D a/{args.resolution}"
     snapshots_png, front_png = args.out / "snapshots.png", args.out / "front.png"
     plot_snapshots(recorder.panels, a, args.dim, breadth, dx, snapshots_png)

@@ -22,7 +22,7 @@ Each setting runs two scenes through ``sphjax.simulate``:
 * the still-water tank (``sphjax.scenes.hydrostatic_tank``, depth 0.5 m, spacing 0.5 m / resolution,
   i.e. the same number of particles across the tank's depth as across the column's width) for 1 s:
   RMS of p - rho0 g (H - y) over interior fluid particles relative to rho0 g H, averaged over the
-  last quarter of the run (``experiments.calibrate_alpha.run_tank``).
+  last quarter of the run (``sphjax.studies.run_tank``).
 
 Wall times are of the whole ``simulate`` call, compilation included ("wall s"; a setting that changes
 only params, such as alpha, reuses the compiled step of an earlier one), and an estimate of the stepping
@@ -51,8 +51,8 @@ import matplotlib.pyplot as plt
 
 import sphjax
 from sphjax import martin_moyce
-from experiments.calibrate_alpha import guarded_simulate, run_tank, solver_statistics, stepping_seconds
 from sphjax.scenes import dam_break, hydrostatic_tank
+from sphjax.studies import guarded_simulate, run_tank, solver_statistics, stepping_seconds
 
 T_END = 0.68
 FRONT_EVERY = 0.01

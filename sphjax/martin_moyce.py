@@ -17,6 +17,7 @@ API
 ``surge_front(x, y, is_fluid, dx, x_left=0.0, a=1.0) -> Z``
 ``front_rms(T_sim, Z_sim, shift=0.0, t_range=(0.4, 3.0)) -> relative RMS``
 ``front_rms_pair(T_sim, Z_sim, shift=GATE_SHIFT, ...) -> (unshifted, shifted)``
+``front_figures(T_sim, Z_sim) -> ({"unshifted", "shifted"}: RMS or None, {key: why None})``
 ``dimensionless_time(t, a=1.0, g=9.81) -> T``
 """
 
@@ -31,6 +32,7 @@ __all__ = [
     "T_RANGE",
     "default_csv_path",
     "dimensionless_time",
+    "front_figures",
     "front_rms",
     "front_rms_pair",
     "load_martin_moyce",
@@ -158,3 +160,15 @@ def front_rms_pair(T_sim, Z_sim, shift: float = GATE_SHIFT, t_range=T_RANGE, dat
         front_rms(T_sim, Z_sim, 0.0, t_range, data),
         front_rms(T_sim, Z_sim, shift, t_range, data),
     )
+
+
+def front_figures(T_sim, Z_sim) -> tuple[dict, dict]:
+    """:func:`front_rms` without and with :data:`GATE_SHIFT`, as ``{"unshifted": ..., "shifted": ...}``; a figure
+    the history is too short for is None, and the second dict gives its reason (``front_rms``'s message)."""
+    values, problems = {}, {}
+    for key, shift in (("unshifted", 0.0), ("shifted", GATE_SHIFT)):
+        try:
+            values[key] = front_rms(T_sim, Z_sim, shift=shift)
+        except ValueError as error:
+            values[key], problems[key] = None, str(error)
+    return values, problems
