@@ -3,102 +3,22 @@
 Solitary-wave run-up on a plane beach (Synolakis 1987) for several grid spacings and Courant numbers:
 run-up error against the run-up law and wall time; then the extremes — the Courant number at and above
 the bound, a very gentle and a very steep beach, and the dry-cell threshold. Prints markdown tables,
-writes ``tradeoff.png`` and ``tradeoff.json`` into ``--out``.
+writes ``tradeoff.png`` and ``tradeoff.json`` into ``--out``. The case and its measurement are
+``swe.runup.solitary_case`` and ``swe.runup.measure``.
 """
 
 import argparse
 import dataclasses
 import json
-import math
-import time
 from pathlib import Path
 
-import jax
-import jax.numpy as jnp
 import matplotlib
-import numpy as np
 
-from swe import Boundaries, Grid, SWEConfig, SWEParams, check_inputs, initial_state, run, simulate, stable_time_step
+from swe import check_inputs
+from swe.runup import DEPTH, measure, solitary_case
 
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt
-
-GRAVITY = 9.81
-DEPTH = 1.0
-
-
-def synolakis(height: float, cotangent: float) -> float:
-    """Synolakis (1987) run-up (m) of a non-breaking solitary wave: R/d = 2.831 sqrt(cot beta) (H/d)^(5/4)."""
-    return DEPTH * 2.831 * math.sqrt(cotangent) * (height / DEPTH) ** 1.25
-
-
-def breaking_limit(cotangent: float) -> float:
-    """Synolakis' (1987) largest non-breaking H/d on a beach of ``cotangent``: 0.818 (cot beta)^(-10/9)."""
-    return 0.8183 * cotangent ** (-10.0 / 9.0)
-
-
-def solitary_case(height: float, cotangent: float, dx: float, courant: float, minimum_depth: float = 1e-4):
-    """Config, params and state of a solitary wave of ``height`` (m) approaching a 1:``cotangent`` beach."""
-    decay = math.sqrt(3.0 * height / (4.0 * DEPTH**3))
-    toe = DEPTH * cotangent
-    half_length = math.acosh(math.sqrt(20.0)) / decay
-    centre = toe + half_length
-    run_up_reach = 3.0 * synolakis(height, cotangent) * cotangent + 1.0
-    x0 = -run_up_reach
-    length = centre + 2.5 * half_length - x0
-    grid = Grid(nx=int(round(length / dx)), dx=dx, x0=x0)
-    x = grid.x_centres()
-    faces = grid.x0 + np.arange(grid.nx + 1) * dx
-    depth = np.minimum(x / cotangent, DEPTH)
-    elevation = height / np.cosh(decay * (x - centre)) ** 2
-    velocity = -math.sqrt(GRAVITY / DEPTH) * height / np.cosh(decay * (faces - centre)) ** 2
-    params = SWEParams(depth=jnp.asarray(depth[None, :], jnp.float32), manning=jnp.asarray(0.0))
-    fields = (jnp.asarray(elevation[None, :], jnp.float32), jnp.asarray(velocity[None, :], jnp.float32))
-    probe = SWEConfig(
-        grid=grid, time_step=1e-6, friction=False, minimum_depth=minimum_depth, boundaries=Boundaries(east="open")
-    )
-    bound = stable_time_step(probe, params, initial_state(probe, params, *fields))
-    config = dataclasses.replace(probe, time_step=courant * bound)
-    state = initial_state(config, params, *fields)
-    duration = (centre / math.sqrt(GRAVITY * DEPTH) + 2.0 * cotangent * math.sqrt(DEPTH / GRAVITY)) * 1.6
-    return config, params, state, int(duration / config.time_step), toe
-
-
-def measure(height, cotangent, dx, courant, minimum_depth=1e-4) -> dict:
-    """Run-up (m), its error against Synolakis, wall time (s, best of 3, compile excluded) and the largest
-    Courant number the host driver saw at the ends of 40 chunks."""
-    config, params, state, steps, toe = solitary_case(height, cotangent, dx, courant, minimum_depth)
-    jax.block_until_ready(simulate(config, params, state, steps))
-    wall = math.inf
-    for _ in range(3):
-        started = time.perf_counter()
-        final, _ = simulate(config, params, state, steps)
-        jax.block_until_ready(final)
-        wall = min(wall, time.perf_counter() - started)
-    chunk = max(1, steps // 40)
-    result = run(config, params, state, steps=chunk * 40, chunk_steps=chunk, progress=False)
-    x = config.grid.x_centres()
-    depth = np.asarray(params.depth[0])
-    highest = np.asarray(final.maximum_elevation[0])
-    flooded = highest > -depth + minimum_depth
-    run_up = float(highest[flooded & (x < toe)].max())
-    expected = synolakis(height, cotangent)
-    return {
-        "height_over_depth": height / DEPTH,
-        "cotangent": cotangent,
-        "dx_over_depth": dx / DEPTH,
-        "courant": courant,
-        "minimum_depth": minimum_depth,
-        "cells": config.grid.nx,
-        "steps": steps,
-        "wall_s": wall,
-        "run_up": run_up,
-        "synolakis": expected,
-        "relative_error": run_up / expected - 1.0,
-        "max_courant_seen": result.courant,
-        "finite": result.failure is None,
-        "breaking_limit": breaking_limit(cotangent),
-    }
 
 
 def _row(entry: dict) -> str:

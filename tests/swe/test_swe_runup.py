@@ -5,6 +5,7 @@ import numpy as np
 import pytest
 
 from swe import Boundaries, Grid, SWEConfig, SWEParams, initial_state, simulate
+from swe.runup import synolakis
 
 GRAVITY = 9.81
 DEPTH = 1.0
@@ -39,11 +40,6 @@ def run_up(height, dx):
     return highest[flooded & (x < toe)].max()
 
 
-def synolakis(height):
-    """Synolakis (1987): R/d = 2.831 sqrt(cot beta) (H/d)^(5/4)."""
-    return DEPTH * 2.831 * np.sqrt(COTANGENT) * (height / DEPTH) ** 1.25
-
-
 @pytest.fixture(scope="module")
 def run_ups():
     return {dx: run_up(0.019 * DEPTH, dx) for dx in (0.1, 0.025)}
@@ -52,6 +48,6 @@ def run_ups():
 def test_solitary_wave_run_up_matches_synolakis(run_ups):
     """H/d = 0.019 on a 1:19.85 beach: the maximum run-up is within 5 % of Synolakis' R/d = 0.0890 at
     dx = d/40, and closer than at dx = d/10."""
-    expected = synolakis(0.019 * DEPTH)
+    expected = synolakis(0.019 * DEPTH, COTANGENT)
     assert run_ups[0.025] == pytest.approx(expected, rel=0.05)
     assert abs(run_ups[0.025] - expected) < abs(run_ups[0.1] - expected)

@@ -5,7 +5,7 @@ Run with the project venv from the repository root:
     .venv/bin/python experiments/peers/anuga/run_ours.py --dx-divisors 10 20 40 \
         --json output/peers/swe_solitary.json
 
-Each spacing is ``experiments.swe_tradeoff.measure`` (run-up by the highest wet shoreline elevation,
+Each spacing is ``swe.runup.measure`` (run-up by the highest wet shoreline elevation,
 dry-cell depth 1e-4 m, float32; wall time best of 3 with the jit compile excluded) at the Courant
 number ``--courant`` (0.5, the setting of the run-up figures in docs/accuracy.md), preceded by one
 timed first call of ``simulate`` on a fresh case, which includes tracing and compiling.
@@ -22,8 +22,8 @@ from pathlib import Path
 
 import jax
 
-from experiments.swe_tradeoff import DEPTH, measure, solitary_case
 from swe import simulate
+from swe.runup import DEPTH, measure, solitary_case
 
 
 def first_call_seconds(height: float, cotangent: float, dx: float, courant: float) -> float:

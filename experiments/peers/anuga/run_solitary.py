@@ -5,7 +5,7 @@ Run inside ANUGA's own environment (see install.sh / run.sh), never the project 
     output/peers/anuga-venv/bin/python experiments/peers/anuga/run_solitary.py \
         --dx-divisors 10 20 40 --json output/peers/anuga_solitary.json
 
-The case is the one of ``experiments.swe_tradeoff.solitary_case`` (which needs JAX, so its few formulas
+The case is the one of ``swe.runup.solitary_case`` (which needs JAX, so its few formulas
 are restated here): still-water depth d = 1 m offshore, a plane beach of slope 1:``cot`` whose toe is
 at x = d cot and whose shoreline is at x = 0, dry land up to x0 = -(3 R cot + 1) with R Synolakis'
 run-up, and a solitary wave of height H centred at x_c = d cot + arccosh(sqrt(20)) / k,
