@@ -10,7 +10,7 @@ import pytest
 
 from swe import Fault, Grid, fault_displacement, initial_elevation, okada_local
 
-TABLE = Path("/work/shared/data/okada_1985_table2_case2.csv")
+TABLE = Path(__file__).resolve().parents[1] / "data" / "okada_1985_table2_case2.csv"
 CASE2 = dict(depth=4.0, dip=70.0, length=3.0, width=2.0)
 SLIP_KEYS = {"strike": "strike_slip", "dip": "dip_slip", "tensile": "opening"}
 
@@ -51,6 +51,71 @@ def test_okada_case2_matches_table(row, x64):
     for name, value in computed.items():
         expected = float(row[name])
         assert float(value) == pytest.approx(expected, rel=1e-3), name
+
+
+DERIVATIVE_FAULT = dict(length=20e3, width=10e3)
+DIFFERENCE_STEP = 10.0
+
+
+def _derivative_points(dip, top):
+    """Depth of the deep edge and observation points for a fault whose top edge is at depth ``top`` (m): on the
+    lines through the side edges (x = 0, x = L: xi = 0), and for a buried fault on the line where the fault's plane
+    meets the surface (q = 0; y = 0 above a vertical fault) and the line eta = 0 of the top edge, or for a fault
+    breaking the surface on its trace's extensions (eta = q = 0), besides generic points."""
+    length, width = DERIVATIVE_FAULT["length"], DERIVATIVE_FAULT["width"]
+    sin, cos = np.sin(np.deg2rad(dip)), np.cos(np.deg2rad(dip))
+    depth = top + width * sin
+    xs = [-7e3, 0.0, 5e3, length, 27e3]
+    if top > 0:
+        plane = 0.0 if dip == 90.0 else depth * cos / sin
+        top_line = width * cos - top * sin / cos
+        ys = [-12e3, -3e3, plane, plane + 4e3, 15e3, top_line if abs(top_line) < 30e3 else 6e3]
+        points = [(x, y) for y in ys for x in xs]
+    else:
+        trace = width * cos
+        points = [(x, y) for y in (-12e3, -3e3, 6e3, trace + 4e3, 15e3) for x in xs]
+        points += [(x, trace) for x in (-20e3, -7e3, -1e3, length + 7e3, length + 15e3)]
+    return depth, np.array(points)
+
+
+@jax.jit
+def _displacement_and_derivative(points, tangents, dip, depth, slips):
+    """Displacement at ``points`` and its derivative along ``tangents`` by forward-mode autodiff (one jit)."""
+
+    def displacement(point):
+        return jnp.stack(okada_local(point[0], point[1], depth=depth, dip=dip, **DERIVATIVE_FAULT, **slips))
+
+    return jax.vmap(lambda point, tangent: jax.jvp(displacement, (point,), (tangent,)))(points, tangents)
+
+
+def _autodiff_and_differences(points, dip, depth, slips):
+    """``d(ux, uy, uz) / d(x, y)`` at ``points``, shape (n, 3, 2), by autodiff and by central differences with steps
+    ``h`` and ``h / 2`` combined by Richardson extrapolation."""
+    n = len(points)
+    steps = np.array([DIFFERENCE_STEP, 0.5 * DIFFERENCE_STEP])
+    shifts = steps[:, None, None, None] * np.eye(2)[None, :, None, :] * np.array([1.0, -1.0])[None, None, :, None]
+    shifted = (points[None, None, None] + shifts[..., None, :]).reshape(-1, 2)
+    tangents = np.concatenate([np.repeat(np.eye(2), n, axis=0), np.zeros_like(shifted)])
+    all_points = np.concatenate([points, points, shifted])
+    values, derivatives = (np.asarray(a) for a in _displacement_and_derivative(all_points, tangents, dip, depth, slips))
+    autodiff = np.stack([derivatives[:n], derivatives[n : 2 * n]], axis=-1)
+    values = values[2 * n :].reshape(2, 2, 2, n, 3)
+    central = (values[:, :, 0] - values[:, :, 1]) / (2.0 * steps[:, None, None, None])
+    return autodiff, np.moveaxis((4.0 * central[1] - central[0]) / 3.0, 0, -1)
+
+
+@pytest.mark.parametrize("kind", list(SLIP_KEYS))
+@pytest.mark.parametrize("dip", [10.0, 30.0, 45.0, 60.0, 80.0, 89.9, 90.0])
+def test_okada_autodiff_matches_central_differences(dip, kind, x64):
+    """The horizontal derivatives by autodiff equal central differences of the displacement, also on the lines where
+    Okada's terms are singular but the field is smooth (a buried fault's q = 0 line, the side edges' lines, the
+    trace's extensions) and at their crossings."""
+    slips = _unit(kind)
+    for top in (2e3, 0.0):
+        depth, points = _derivative_points(dip, top)
+        autodiff, differences = _autodiff_and_differences(points, dip, depth, slips)
+        scale = float(np.abs(differences).max())
+        np.testing.assert_allclose(autodiff, differences, rtol=1e-5, atol=1e-6 * scale, err_msg=f"top at {top} m")
 
 
 def _grid_points():
