@@ -28,6 +28,9 @@ START = 780.0
 STILL = 16.9
 
 
+pytestmark = pytest.mark.validate
+
+
 def long_wave(duration, dtype=None):
     scene = bay_scene(CELL, interface_x=INTERFACE_X, dtype=dtype)
     steps = int(np.ceil((START + duration + 10.0) / scene.config.time_step))
@@ -149,7 +152,6 @@ SMALL_DECK = {
 }
 
 
-@pytest.mark.validate
 def test_deck_displacement_is_differentiable_in_the_fault_slip():
     """d(deck x displacement)/d(slip) through every stage in float64 against central differences."""
     runup_time, structure_time = 1.0, 0.3
