@@ -153,7 +153,12 @@ SMALL_DECK = {
 
 
 def test_deck_displacement_is_differentiable_in_the_fault_slip():
-    """d(deck x displacement)/d(slip) through every stage in float64 against central differences."""
+    """d(deck x displacement)/d(slip) through every stage in float64 against central differences.
+
+    The step h = 1e-3 m of slip: at h = 1e-5 the two displacements (0.246 m) differ by 2e-8 m, at the deck solve's
+    relative tolerance (1e-8), and the difference quotient scatters by 1-2 % with perturbations of the inputs at
+    1e-8; at h = 1e-2 a discrete event (a particle emitted or not) falls between the two runs. Measured tangent
+    9.2964e-4 against 9.2979e-4 (h = 1e-3, 1.6e-4 apart) and 9.2920e-4 (h = 1e-4)."""
     runup_time, structure_time = 1.0, 0.3
     with jax.enable_x64(True):
         scene, steps = long_wave(runup_time + 40.0, dtype=jnp.float64)
@@ -189,7 +194,7 @@ def test_deck_displacement_is_differentiable_in_the_fault_slip():
         slip = jnp.asarray(40.0)
         value, tangent = jax.jit(lambda s: jax.jvp(displacement, (s,), (jnp.ones_like(s),)))(slip)
         f = jax.jit(displacement)
-        h = 1e-5
+        h = 1e-3
         central = (float(f(slip + h)) - float(f(slip - h))) / (2 * h)
         assert abs(float(value)) > 1e-6 and abs(central) > 1e-9
-        assert float(tangent) == pytest.approx(central, rel=1e-2)
+        assert float(tangent) == pytest.approx(central, rel=1e-3)
