@@ -146,7 +146,7 @@ def make_coupled_step(config: CoupledConfig):
             bodies.body_index,
             num_segments=rigid.body_count,
         )
-        new_bodies, rigid_diagnostics = advance_bodies(bodies, total, moment, params.rigid, rigid, config.fluid.dt)
+        new_bodies, rigid_diagnostics = advance_bodies(bodies, total, moment, params.rigid, rigid, fluid_state.dt)
         particles = _place(fluid_state.particles, slots, new_bodies, rigid)
         new_state = CoupledState(fluid=eqx.tree_at(lambda s: s.particles, fluid_state, particles), bodies=new_bodies)
         return new_state, CoupledDiagnostics(

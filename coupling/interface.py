@@ -254,7 +254,8 @@ def make_inflow_step(step, config: InflowConfig, dt: float):
     """Wrap a particle step (ISPH or coupled) with the inflow buffer.
 
     Returns ``inflow_step(state, InflowParams(inner=params, series=series)) -> (state,
-    (diagnostics, InflowDiagnostics))``; the buffer moves with the series' water at mid-step.
+    (diagnostics, InflowDiagnostics))``; the buffer moves with the series' water at mid-step, so the
+    step's size must be known beforehand: a fixed ``dt``.
     """
 
     def inflow_step(state, params: InflowParams):

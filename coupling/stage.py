@@ -77,7 +77,11 @@ class Stage:
             inner = make_step(fluid)
         else:
             inner = make_coupled_step(dataclasses.replace(self.coupled, fluid=fluid))
-        return inner if self.inflow is None else make_inflow_step(inner, self.inflow, fluid.dt)
+        if self.inflow is None:
+            return inner
+        if fluid.adaptive_dt:
+            raise ValueError("fluid.adaptive_dt: an inflow face needs a fixed step (its buffer moves at mid-step)")
+        return make_inflow_step(inner, self.inflow, fluid.dt)
 
 
 def lattice_points(lo, hi, spacing: float) -> np.ndarray:

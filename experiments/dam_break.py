@@ -44,6 +44,7 @@ from sphjax.studies import FrontRecorder
 
 PANEL_TIMES = (0.0, 0.2, 0.4, 0.6)
 FRONT_INTERVAL = 0.015  # seconds between front samples (one chunk)
+ADAPTIVE_CALL_STEPS = 32  # the most adaptive steps one compiled call takes
 
 
 def parse_args(argv=None):
@@ -53,7 +54,25 @@ def parse_args(argv=None):
     parser.add_argument("--column", type=float, default=1.0, help="column width a (m); height 2a")
     parser.add_argument("--time", type=float, default=0.68, help="physical time (s); 0.68 s is T = 3 for a = 1 m")
     parser.add_argument("--relaxation", type=float, default=sphjax.DEFAULT_RELAXATION, help="alpha of Asai et al.")
-    parser.add_argument("--cfl", type=float, default=0.2, help="dt = cfl h / sqrt(4 g a)")
+    parser.add_argument(
+        "--cfl",
+        type=float,
+        default=None,
+        help="fixed step: dt = cfl h / sqrt(4 g a) (default 0.2); adaptive: the CFL number at the largest "
+        "particle speed of each step (default 0.4)",
+    )
+    parser.add_argument(
+        "--max-dt",
+        type=float,
+        default=FRONT_INTERVAL,
+        help="adaptive: the largest step (s; ISPHConfig.dt), default one output interval",
+    )
+    parser.add_argument(
+        "--time-step",
+        choices=("fixed", "adaptive"),
+        default="fixed",
+        help="a fixed dt, or one chosen at every step inside the compiled loop (ISPHConfig.adaptive_dt)",
+    )
     parser.add_argument(
         "--snapshot-interval",
         type=float,
@@ -72,9 +91,11 @@ def parse_args(argv=None):
     args = parser.parse_args(argv)
     if args.resolution is None:
         args.resolution = 40 if args.dim == 2 else 10
+    if args.cfl is None:
+        args.cfl = 0.4 if args.time_step == "adaptive" else 0.2
     if args.resolution < 2:
         parser.error(f"--resolution: a / dx must be >= 2, got {args.resolution}")
-    for name in ("column", "time", "cfl", "snapshot_interval"):
+    for name in ("column", "time", "cfl", "max_dt", "snapshot_interval"):
         value = getattr(args, name)
         if value is None:
             continue
@@ -160,21 +181,33 @@ def main(argv=None) -> dict:
     started = time.perf_counter()
     args = parse_args(argv)
     a = args.column
+    adaptive = args.time_step == "adaptive"
+    stepping = {"adaptive_dt": True, "cfl_limit": args.cfl, "dt": args.max_dt} if adaptive else {}
     scene = scenes.dam_break(
         dim=args.dim,
         column=a,
         resolution=args.resolution,
         relaxation=args.relaxation,
-        cfl=args.cfl,
+        cfl=min(args.cfl, 0.2),
         free_surface=args.free_surface,
+        **stepping,
     )
     config, params = scene.config, scene.params
     gravity = float(-np.asarray(params.gravity)[-1])
     dx = config.spacing
     breadth = a / 2 if args.dim == 3 else None
-    chunk = max(1, round(FRONT_INTERVAL / config.dt))
-    chunks = math.ceil(args.time / config.dt / chunk)
-    steps = chunk * chunks
+    if adaptive:
+        chunk = ADAPTIVE_CALL_STEPS
+        chunks = math.ceil(args.time / FRONT_INTERVAL - 1e-9)
+        first_span = {"until": FRONT_INTERVAL, "interval": FRONT_INTERVAL}
+        rest_span = {"until": args.time, "interval": FRONT_INTERVAL}
+        schedule = f"dt adaptive at CFL {args.cfl} (at most {config.dt:.4g} s), output every {FRONT_INTERVAL} s"
+    else:
+        chunk = max(1, round(FRONT_INTERVAL / config.dt))
+        chunks = math.ceil(args.time / config.dt / chunk)
+        first_span = {"steps": chunk}
+        rest_span = {"steps": chunk * (chunks - 1)}
+        schedule = f"dt = {config.dt:.4g} s, {chunk * chunks} steps in chunks of {chunk} ({chunk * config.dt:.4f} s)"
     particles = int(np.asarray(scene.state.particles.active).sum())
     fluid_particles = int(np.asarray(scene.state.particles.is_fluid).sum())
     args.out.mkdir(parents=True, exist_ok=True)
@@ -190,8 +223,7 @@ def main(argv=None) -> dict:
     }
     print(
         f"dam break {args.dim}D: a = {a} m, a/dx = {args.resolution}, dx = {dx:.4g} m, {particles} particles "
-        f"({fluid_particles} fluid), dt = {config.dt:.4g} s, {steps} steps in chunks of {chunk} "
-        f"({chunk * config.dt:.4f} s), alpha = {args.relaxation}"
+        f"({fluid_particles} fluid), {schedule}, alpha = {args.relaxation}"
     )
     with RunWriter(h5_path, config, params, description, interval=args.snapshot_interval) as writer:
         recorder = FrontRecorder(writer, dx, a, gravity, PANEL_TIMES)
@@ -201,7 +233,7 @@ def main(argv=None) -> dict:
         # the first chunk alone: it carries the compilation
         t0 = time.perf_counter()
         state, config, first = sphjax.simulate(
-            scene.state, params, config, steps=chunk, chunk=chunk, callback=recorder, progress=False
+            scene.state, params, config, **first_span, chunk=chunk, callback=recorder, progress=False
         )
         first_chunk_time = time.perf_counter() - t0
         writer.diagnostics(first, config=config)
@@ -209,13 +241,15 @@ def main(argv=None) -> dict:
         if chunks > 1:
             t0 = time.perf_counter()
             state, config, rest = sphjax.simulate(
-                state, params, config, steps=steps - chunk, chunk=chunk, callback=recorder, progress=progress
+                state, params, config, **rest_span, chunk=chunk, callback=recorder, progress=progress
             )
             stepping_time = time.perf_counter() - t0
             writer.diagnostics(rest, config=config)
             history = {name: np.concatenate([first[name], rest[name]]) for name in first}
         else:
             history = first
+        steps = len(history["dt"])
+        first_steps = len(first["dt"])
         writer.snapshot(state, force=True)
         snapshot_count = writer.snapshot_count
     front = [(0.0, 0.0, 1.0)] + recorder.front
@@ -240,6 +274,9 @@ def main(argv=None) -> dict:
         "breadth": breadth,
         "dx": dx,
         "dt": config.dt,
+        "time_step": args.time_step,
+        "dt_min": float(np.min(history["dt"])),
+        "dt_mean": float(np.mean(history["dt"])),
         "relaxation": args.relaxation,
         "free_surface": args.free_surface,
         "time": float(state.time),
@@ -255,8 +292,8 @@ def main(argv=None) -> dict:
         "first_chunk_time_s": first_chunk_time,
         "compile_time_s": first_chunk_time - mean_chunk if chunks > 1 else None,
         "stepping_time_s": stepping_time,
-        "stepping_steps": steps - chunk,
-        "steps_per_second": (steps - chunk) / stepping_time if stepping_time > 0 else None,
+        "stepping_steps": steps - first_steps,
+        "steps_per_second": (steps - first_steps) / stepping_time if stepping_time > 0 else None,
         "import_time_s": started - _STARTED,
         "device": str(jax.devices()[0]),
         "files": {
@@ -282,8 +319,8 @@ def main(argv=None) -> dict:
         f"  PPE iterations: mean {metrics['ppe_iterations_mean']:.1f}, max {metrics['ppe_iterations_max']}, "
         f"unconverged steps {metrics['ppe_unconverged_steps']}; max speed {metrics['max_speed']:.3f} m/s, "
         f"max CFL {metrics['max_cfl']:.3f}",
-        f"  times: first chunk (compile + {chunk} steps) {first_chunk_time:.1f} s, stepping {stepping_time:.1f} s "
-        f"for {steps - chunk} steps ({show(metrics['steps_per_second'])} steps/s), whole run "
+        f"  times: first chunk (compile + {first_steps} steps) {first_chunk_time:.1f} s, stepping {stepping_time:.1f} s "
+        f"for {steps - first_steps} steps ({show(metrics['steps_per_second'])} steps/s), whole run "
         f"{metrics['wall_time_s']:.1f} s (+ {metrics['import_time_s']:.1f} s imports) on {metrics['device']}",
         f"  wrote {h5_path} (+ .xdmf, {snapshot_count} snapshots), {snapshots_png}, {front_png}",
     ]

@@ -184,7 +184,8 @@ class RunWriter:
         """Append the per-step ``history`` that ``sphjax.simulate`` returned to ``/diagnostics``.
 
         ``history`` must hold every StepDiagnostics field, all of one length. ``step`` and ``time``
-        (= step * dt, s) are written beside them; ``first_step`` is the step number of the first
+        (the time at the step's end, s: step * dt, or the sum of the steps' ``dt`` with
+        ``config.adaptive_dt``) are written beside them; ``first_step`` is the step number of the first
         entry (default: one past the last appended, starting at 1). Called again, it appends, so a
         run split into several ``simulate`` calls keeps one series. ``config``, if given, rewrites
         the config attributes (``simulate`` may have enlarged its capacities).
@@ -211,7 +212,11 @@ class RunWriter:
             first_step = int(self._diagnostics["step"][-1]) + 1 if existing else 1
         steps = first_step + np.arange(length, dtype=np.int64)
         arrays["step"] = steps
-        arrays["time"] = steps * float(self.config.dt)
+        if self.config.adaptive_dt:
+            before = float(self._diagnostics["time"][-1]) if existing else 0.0
+            arrays["time"] = before + np.cumsum(arrays["dt"].astype(np.float64))
+        else:
+            arrays["time"] = steps * float(self.config.dt)
         for name, values in arrays.items():
             if name not in self._diagnostics:
                 self._diagnostics.create_dataset(name, data=values, maxshape=(None,), chunks=True)

@@ -54,6 +54,7 @@ from .neighbors import CellGrid, build_neighbor_list, suggested_capacities
 from .operators import divergence, gather, laplacian, make_pairs, summation_density, symmetric_gradient
 from .particles import Particles
 from .solver import solve_spd
+from .timestep import adaptive_step, time_step_bounds
 
 
 FREE_SURFACE_CONDITIONS = ("held", "deficit")
@@ -72,6 +73,10 @@ class ISPHConfig:
     expected to reach (m/s); it sets the CFL bound on ``dt``. Capacities of 0 are sized
     automatically from the spacing. ``wall_contact`` adds the wall contact after the projection
     (``boundary.wall_contact``), for scenes whose thin fronts hit walls fast (the 3D dam break).
+    With ``adaptive_dt`` every step chooses its own size inside the compiled loop
+    (``sphjax.timestep.adaptive_step``: CFL number ``cfl_limit`` at the largest particle speed,
+    the viscous and gravity bounds) and ``dt`` is the largest step allowed; ``velocity_scale``
+    then sets no step.
     """
 
     dim: int
@@ -90,6 +95,7 @@ class ISPHConfig:
     cfl_limit: float = 0.25
     wall_contact: bool = False
     free_surface: str = "held"
+    adaptive_dt: bool = False
 
     def __post_init__(self):
         if self.dim not in (2, 3):
@@ -108,8 +114,9 @@ class ISPHConfig:
             raise ValueError(
                 f"free_surface: must be one of {', '.join(FREE_SURFACE_CONDITIONS)}, got {self.free_surface!r}"
             )
-        if not isinstance(self.wall_contact, bool):
-            raise ValueError(f"wall_contact: must be True or False, got {self.wall_contact!r}")
+        for name in ("wall_contact", "adaptive_dt"):
+            if not isinstance(getattr(self, name), bool):
+                raise ValueError(f"{name}: must be True or False, got {getattr(self, name)!r}")
         if self.cfl_limit > 1.0:
             raise ValueError(f"cfl_limit: must lie in (0, 1], got {self.cfl_limit}")
         for name in ("neighbor_capacity", "cell_capacity"):
@@ -194,24 +201,32 @@ def default_params(dim: int, *, density=1000.0, gravity=9.81, viscosity=1.0e-6, 
 
 
 class ISPHState(eqx.Module):
-    """What evolves: the particles, the time (s) and the step count."""
+    """What evolves: the particles, the time (s) and the step count; ``dt`` is the size of the
+    last step taken (s, 0 before the first) and ``horizon`` the time (s) adaptive steps do not
+    pass (``inf``: none), which ``sphjax.simulate`` sets so that outputs land on their times."""
 
     particles: Particles
     time: Float[Array, ""]
     step: Int[Array, ""]
+    dt: Float[Array, ""]
+    horizon: Float[Array, ""]
 
 
 def initial_state(particles: Particles) -> ISPHState:
+    dtype = particles.position.dtype
     return ISPHState(
         particles=particles,
-        time=jnp.zeros((), dtype=particles.position.dtype),
+        time=jnp.zeros((), dtype=dtype),
         step=jnp.zeros((), dtype=jnp.int32),
+        dt=jnp.zeros((), dtype=dtype),
+        horizon=jnp.asarray(jnp.inf, dtype=dtype),
     )
 
 
 class StepDiagnostics(eqx.Module):
     """What one step reports; all scalars. ``first_neighbor_overflow`` is the first particle with more
-    neighbours than the capacity (-1 if none: no overflow, or a cell over its capacity)."""
+    neighbours than the capacity (-1 if none: no overflow, or a cell over its capacity); ``dt`` the
+    step's size (s)."""
 
     ppe_iterations: Int[Array, ""]
     ppe_residual: Float[Array, ""]
@@ -228,6 +243,7 @@ class StepDiagnostics(eqx.Module):
     free_surface_count: Int[Array, ""]
     nonfinite: Bool[Array, ""]
     first_nonfinite: Int[Array, ""]
+    dt: Float[Array, ""]
 
     def failure(self, step) -> Failure:
         """The step's failure: a neighbour-list overflow, else a non-finite value, else a particle out of the domain."""
@@ -236,18 +252,6 @@ class StepDiagnostics(eqx.Module):
             report(self.nonfinite, FailureKind.NONFINITE, step, self.first_nonfinite),
             report(self.out_of_domain > 0, FailureKind.OUT_OF_DOMAIN, step, self.first_out_of_domain),
         )
-
-
-def time_step_bounds(config: ISPHConfig, params: ISPHParams) -> dict[str, float]:
-    """Largest stable dt (s) by each criterion: advective CFL, viscous diffusion, gravity."""
-    h = config.smoothing_length
-    nu = float(params.viscosity)
-    g = float(np.linalg.norm(np.asarray(params.gravity)))
-    return {
-        "cfl": config.cfl_limit * h / config.velocity_scale,
-        "viscous": 0.125 * h**2 / nu if nu > 0 else math.inf,
-        "gravity": 0.25 * math.sqrt(h / g) if g > 0 else math.inf,
-    }
 
 
 def check_inputs(state: ISPHState, params: ISPHParams, config: ISPHConfig) -> None:
@@ -266,7 +270,7 @@ def check_inputs(state: ISPHState, params: ISPHParams, config: ISPHConfig) -> No
         raise ValueError(f"params.relaxation: alpha must lie in [0, 1], got {float(params.relaxation)}")
     bounds = time_step_bounds(config, params)
     limit = min(bounds.values())
-    if config.dt > limit:
+    if not config.adaptive_dt and config.dt > limit:
         which = min(bounds, key=bounds.get)
         raise ValueError(
             f"dt: {config.dt:g} s exceeds the stable bound {limit:g} s (set by the {which} criterion; "
@@ -312,7 +316,6 @@ def make_step_with_pairs(config: ISPHConfig):
     volume = config.particle_volume
     grid = config.grid
     neighbor_capacity, cell_capacity = config.capacities
-    dt = config.dt
     with jax.ensure_compile_time_eval():
         self_weight = float(kernel.value(jnp.zeros(()), h))
 
@@ -320,6 +323,11 @@ def make_step_with_pairs(config: ISPHConfig):
         particles = state.particles
         position, velocity = particles.position, particles.velocity
         dtype = position.dtype
+        if config.adaptive_dt:
+            speed = jnp.sqrt(jnp.max(jnp.where(particles.active, jnp.sum(velocity**2, axis=1), 0.0)))
+            dt = adaptive_step(config, params, speed, state.time, state.horizon).astype(dtype)
+        else:
+            dt = config.dt
         neighbors = build_neighbor_list(position, particles.active, grid, neighbor_capacity, cell_capacity)
         pairs = make_pairs(position, neighbors, kernel, h)
         fluid = particles.is_fluid
@@ -393,13 +401,20 @@ def make_step_with_pairs(config: ISPHConfig):
             free_surface_count=jnp.sum(surface),
             nonfinite=~jnp.all(finite),
             first_nonfinite=jnp.argmin(finite),
+            dt=jnp.asarray(dt, dtype=dtype),
         )
         new_particles = eqx.tree_at(
             lambda q: (q.position, q.velocity, q.pressure),
             particles,
             (new_position, new_velocity, pressure.astype(dtype)),
         )
-        new_state = ISPHState(particles=new_particles, time=state.time + dt, step=state.step + 1)
+        new_state = ISPHState(
+            particles=new_particles,
+            time=state.time + dt,
+            step=state.step + 1,
+            dt=jnp.asarray(dt, dtype=dtype),
+            horizon=state.horizon,
+        )
         return new_state, diagnostics, pairs
 
     return step

@@ -16,6 +16,7 @@ import dataclasses
 import warnings
 from functools import lru_cache
 
+import equinox as eqx
 import jax
 import jax.numpy as jnp
 import numpy as np
@@ -23,6 +24,7 @@ from tqdm.auto import tqdm
 
 from .failure import Failure, FailureKind, checked, no_failure
 from .isph import ISPHConfig, ISPHParams, ISPHState, check_inputs, make_step
+from .timestep import reached
 
 
 class SimulationError(RuntimeError):
@@ -35,6 +37,9 @@ class SimulationError(RuntimeError):
         self.step = step
         self.particle = particle
         self.body = body
+
+
+ADAPTIVE_CFL_SLACK = 1.25
 
 
 class ConvergenceWarning(UserWarning):
@@ -77,6 +82,22 @@ def _chunk_runner(config: ISPHConfig, length: int):
     return jax.jit(lambda state, params: rollout(step, state, params, length))
 
 
+@lru_cache(maxsize=32)
+def _horizon_runner(config: ISPHConfig, length: int):
+    """Up to ``length`` adaptive steps, each taken only while the state has not reached its horizon
+    (the steps after it leave the state as it is and report zeros)."""
+    step = make_step(config)
+
+    def bounded(state, params):
+        def idle(state):
+            shapes = jax.eval_shape(step, state, params)[1]
+            return state, jax.tree_util.tree_map(lambda s: jnp.zeros(s.shape, s.dtype), shapes)
+
+        return jax.lax.cond(reached(state.time, state.horizon), idle, lambda s: step(s, params), state)
+
+    return jax.jit(lambda state, params: rollout(bounded, state, params, length))
+
+
 def _first(flags: np.ndarray) -> int:
     return int(np.flatnonzero(flags)[0])
 
@@ -85,7 +106,11 @@ def check_chunk(failure: Failure, diagnostics, state, config: ISPHConfig, *, las
     """Check a chunk that started from the ISPH ``state``, given its failure record and its stacked
     :class:`~sphjax.isph.StepDiagnostics` (NumPy arrays): raise :class:`SimulationError` (carrying
     ``last_good``, by default ``state``) if the chunk's first failure is a non-finite value or a
-    particle out of the domain; warn on an unconverged pressure solve or a CFL number above the limit."""
+    particle out of the domain; warn on an unconverged pressure solve or a CFL number above the limit.
+    An adaptive step is chosen from the speeds at its start and the CFL number is measured at its
+    end, after the step's accelerations; there the warning allows ``ADAPTIVE_CFL_SLACK`` times the
+    limit (the 2D dam break at CFL 0.4 reaches 1.17 times it in the step its surge hits the far
+    wall)."""
     kind = int(failure.kind)
     if kind in (FailureKind.NONFINITE, FailureKind.OUT_OF_DOMAIN):
         nonfinite = kind == FailureKind.NONFINITE
@@ -93,7 +118,7 @@ def check_chunk(failure: Failure, diagnostics, state, config: ISPHConfig, *, las
         step = int(state.step) + int(failure.step)
         particle = int(failure.index)
         raise SimulationError(
-            f"{what} at step {step} (t = {(step) * config.dt:.6g} s), particle {particle}; "
+            f"{what} at step {step} (the chunk began at t = {float(state.time):.6g} s), particle {particle}; "
             "the error's .state is the last good state, from the start of this chunk",
             state=state if last_good is None else last_good,
             step=step,
@@ -109,11 +134,13 @@ def check_chunk(failure: Failure, diagnostics, state, config: ISPHConfig, *, las
             ConvergenceWarning,
             stacklevel=3,
         )
-    if (diagnostics.cfl > config.cfl_limit).any():
-        k = _first(diagnostics.cfl > config.cfl_limit)
+    limit = config.cfl_limit * (ADAPTIVE_CFL_SLACK if config.adaptive_dt else 1.0)
+    if (diagnostics.cfl > limit).any():
+        k = _first(diagnostics.cfl > limit)
         warnings.warn(
-            f"CFL number {diagnostics.cfl[k]:.3g} above cfl_limit = {config.cfl_limit} at step "
-            f"{int(state.step) + k + 1} (max speed {diagnostics.max_speed[k]:.3g} m/s exceeds velocity_scale)",
+            f"CFL number {diagnostics.cfl[k]:.3g} above {limit:.3g} (cfl_limit = {config.cfl_limit}) at step "
+            f"{int(state.step) + k + 1} (max speed {diagnostics.max_speed[k]:.3g} m/s"
+            + (")" if config.adaptive_dt else " exceeds velocity_scale)"),
             RuntimeWarning,
             stacklevel=3,
         )
@@ -124,23 +151,43 @@ def simulate(
     params: ISPHParams,
     config: ISPHConfig,
     *,
-    steps: int,
+    steps: int | None = None,
+    until: float | None = None,
+    interval: float | None = None,
     chunk: int = 50,
     callback=None,
     progress: bool = True,
     max_capacity_doublings: int = 3,
 ):
-    """Advance ``state`` by ``steps`` steps; returns (state, config, diagnostics).
+    """Advance ``state`` by ``steps`` steps, or to the time ``until`` (s); returns (state, config,
+    diagnostics).
 
     ``config`` is returned because an overflow may have enlarged its capacities. ``diagnostics``
     maps each :class:`~sphjax.isph.StepDiagnostics` field to a NumPy array over all steps.
-    ``callback(state, diagnostics_of_chunk)`` is called after every chunk.
+    ``callback(state, diagnostics_of_chunk)`` is called after every chunk: ``chunk`` steps, or with
+    ``interval`` (s) at every multiple of it after the start, the last chunk ending at ``until``.
+    With a fixed step ``until`` and ``interval`` are rounded to whole steps; with
+    ``config.adaptive_dt`` the steps are shortened so that the chunks end on those times exactly
+    (to rounding), ``chunk`` then being the most steps one compiled call takes.
     """
-    if steps < 1:
+    if (steps is None) == (until is None):
+        raise ValueError("steps, until: give exactly one of them")
+    if steps is not None and steps < 1:
         raise ValueError(f"steps: must be >= 1, got {steps}")
+    if until is not None and not until > float(state.time):
+        raise ValueError(f"until: must lie after the state's time {float(state.time):g} s, got {until}")
+    if interval is not None and not interval > 0:
+        raise ValueError(f"interval: must be > 0 s, got {interval}")
     if chunk < 1:
         raise ValueError(f"chunk: must be >= 1, got {chunk}")
     check_inputs(state, params, config)
+    if config.adaptive_dt and until is not None:
+        run = (until, interval, chunk, callback, progress, max_capacity_doublings)
+        return _simulate_until(state, params, config, *run)
+    if until is not None:
+        steps = max(1, round((until - float(state.time)) / config.dt))
+    if interval is not None:
+        chunk = max(1, round(interval / config.dt))
     history: dict[str, list[np.ndarray]] = {}
     done = 0
     doublings = 0
@@ -150,26 +197,66 @@ def simulate(
         candidate, diagnostics, failure = _chunk_runner(config, length)(state, params)
         diagnostics = jax.tree_util.tree_map(np.asarray, diagnostics)
         if failure.kind == FailureKind.NEIGHBOR_OVERFLOW:
-            at = int(state.step) + int(failure.step)
-            if doublings >= max_capacity_doublings:
-                raise SimulationError(
-                    f"neighbour list overflowed at step {at} after {doublings} capacity doublings "
-                    f"(capacities {config.capacities})",
-                    state=state,
-                    step=at,
-                )
-            neighbors, cells = config.capacities
-            config = dataclasses.replace(config, neighbor_capacity=2 * neighbors, cell_capacity=2 * cells)
-            doublings += 1
+            config, doublings = _enlarged(config, state, failure, doublings, max_capacity_doublings)
             continue
         check_chunk(failure, diagnostics, state, config)
         state = candidate
-        for field in dataclasses.fields(diagnostics):
-            history.setdefault(field.name, []).append(getattr(diagnostics, field.name))
+        _append(history, diagnostics)
         done += length
         bar.update(length)
         bar.set_postfix(t=f"{float(state.time):.3f}s", ppe=int(diagnostics.ppe_iterations.max()))
         if callback is not None:
             callback(state, diagnostics)
+    bar.close()
+    return state, config, {name: np.concatenate(values) for name, values in history.items()}
+
+
+def _enlarged(config, state, failure, doublings, max_capacity_doublings):
+    at = int(state.step) + int(failure.step)
+    if doublings >= max_capacity_doublings:
+        raise SimulationError(
+            f"neighbour list overflowed at step {at} after {doublings} capacity doublings "
+            f"(capacities {config.capacities})",
+            state=state,
+            step=at,
+        )
+    neighbors, cells = config.capacities
+    return dataclasses.replace(config, neighbor_capacity=2 * neighbors, cell_capacity=2 * cells), doublings + 1
+
+
+def _append(history, diagnostics, length=None):
+    for field in dataclasses.fields(diagnostics):
+        values = getattr(diagnostics, field.name)
+        history.setdefault(field.name, []).append(values if length is None else values[:length])
+
+
+def _simulate_until(state, params, config, until, interval, chunk, callback, progress, max_capacity_doublings):
+    start = float(state.time)
+    span = until - start
+    count = 1 if interval is None else max(1, int(np.ceil(span / interval - 1e-9)))
+    horizons = [min(until, start + (k + 1) * interval) for k in range(count)] if interval else [until]
+    history: dict[str, list[np.ndarray]] = {}
+    doublings = 0
+    shown = "{l_bar}{bar}| {n:.3f}/{total:.3f} s"
+    bar = tqdm(total=span, unit="s", disable=not progress, leave=False, bar_format=shown)
+    for horizon in horizons:
+        state = eqx.tree_at(lambda s: s.horizon, state, jnp.asarray(horizon, dtype=state.time.dtype))
+        taken = {}
+        while not bool(reached(state.time, state.horizon)):
+            candidate, diagnostics, failure = _horizon_runner(config, chunk)(state, params)
+            diagnostics = jax.tree_util.tree_map(np.asarray, diagnostics)
+            if failure.kind == FailureKind.NEIGHBOR_OVERFLOW:
+                config, doublings = _enlarged(config, state, failure, doublings, max_capacity_doublings)
+                continue
+            length = int(candidate.step) - int(state.step)
+            diagnostics = jax.tree_util.tree_map(lambda a: a[:length], diagnostics)
+            check_chunk(failure, diagnostics, state, config)
+            bar.update(float(candidate.time) - float(state.time))
+            state = candidate
+            _append(history, diagnostics)
+            _append(taken, diagnostics)
+        if callback is not None:
+            callback(state, type(diagnostics)(**{k: np.concatenate(v) for k, v in taken.items()}))
+        bar.set_postfix(t=f"{float(state.time):.3f}s", dt=f"{float(state.dt):.2e}s")
     bar.close()
     return state, config, {name: np.concatenate(values) for name, values in history.items()}
