@@ -68,6 +68,12 @@ def parse_args(argv=None):
         help="adaptive: the largest step (s; ISPHConfig.dt), default one output interval",
     )
     parser.add_argument(
+        "--skin",
+        type=float,
+        default=0.0,
+        help="neighbour-list skin in particle spacings (ISPHConfig.neighbor_skin / dx); 0 rebuilds every step",
+    )
+    parser.add_argument(
         "--time-step",
         choices=("fixed", "adaptive"),
         default="fixed",
@@ -103,6 +109,8 @@ def parse_args(argv=None):
             parser.error(f"--{name.replace('_', '-')}: must be > 0, got {value}")
     if not 0.0 <= args.relaxation <= 1.0:
         parser.error(f"--relaxation: alpha must lie in [0, 1], got {args.relaxation}")
+    if not 0.0 <= args.skin <= 2.0:
+        parser.error(f"--skin: must lie in [0, 2] spacings, got {args.skin}")
     return args
 
 
@@ -183,6 +191,7 @@ def main(argv=None) -> dict:
     a = args.column
     adaptive = args.time_step == "adaptive"
     stepping = {"adaptive_dt": True, "cfl_limit": args.cfl, "dt": args.max_dt} if adaptive else {}
+    stepping["neighbor_skin"] = args.skin * args.column / args.resolution
     scene = scenes.dam_break(
         dim=args.dim,
         column=a,
@@ -275,6 +284,8 @@ def main(argv=None) -> dict:
         "dx": dx,
         "dt": config.dt,
         "time_step": args.time_step,
+        "neighbor_skin": config.neighbor_skin,
+        "neighbor_builds": int(np.sum(history["neighbor_build"])),
         "dt_min": float(np.min(history["dt"])),
         "dt_mean": float(np.mean(history["dt"])),
         "relaxation": args.relaxation,
@@ -318,7 +329,7 @@ def main(argv=None) -> dict:
         + ", ".join(f"{np.interp(x, T, Z):.3f}" if x <= T[-1] else "n/a" for x in (1.0, 2.0, 3.0)),
         f"  PPE iterations: mean {metrics['ppe_iterations_mean']:.1f}, max {metrics['ppe_iterations_max']}, "
         f"unconverged steps {metrics['ppe_unconverged_steps']}; max speed {metrics['max_speed']:.3f} m/s, "
-        f"max CFL {metrics['max_cfl']:.3f}",
+        f"max CFL {metrics['max_cfl']:.3f}; neighbour list built in {metrics['neighbor_builds']} of {steps} steps",
         f"  times: first chunk (compile + {first_steps} steps) {first_chunk_time:.1f} s, stepping {stepping_time:.1f} s "
         f"for {steps - first_steps} steps ({show(metrics['steps_per_second'])} steps/s), whole run "
         f"{metrics['wall_time_s']:.1f} s (+ {metrics['import_time_s']:.1f} s imports) on {metrics['device']}",

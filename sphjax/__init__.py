@@ -21,9 +21,10 @@ from .isph import (
     make_step,
     make_step_with_pairs,
     time_step_bounds,
+    with_neighbor_list,
 )
 from .kernels import Kernel, kernel_gradient
-from .neighbors import CellGrid, NeighborList, build_neighbor_list
+from .neighbors import CellGrid, NeighborCache, NeighborList, build_cache, build_neighbor_list, refresh
 from .operators import (
     Pairs,
     correction_matrix,
@@ -56,6 +57,7 @@ __all__ = [
     "ISPHParams",
     "ISPHState",
     "Kernel",
+    "NeighborCache",
     "NeighborList",
     "Pairs",
     "Particles",
@@ -63,6 +65,7 @@ __all__ = [
     "SimulationError",
     "SolveInfo",
     "StepDiagnostics",
+    "build_cache",
     "build_neighbor_list",
     "checked",
     "check_inputs",
@@ -83,6 +86,7 @@ __all__ = [
     "make_step",
     "make_step_with_pairs",
     "perturbed_lattice",
+    "refresh",
     "read_diagnostics",
     "read_metadata",
     "read_snapshots",
@@ -98,4 +102,5 @@ __all__ = [
     "wall_contact",
     "wall_layers",
     "wetted_walls",
+    "with_neighbor_list",
 ]

@@ -37,10 +37,6 @@ stabilization.
 
 from __future__ import annotations
 
-import math
-from dataclasses import dataclass, fields
-from functools import cached_property
-
 import equinox as eqx
 import jax
 import jax.numpy as jnp
@@ -48,185 +44,59 @@ import numpy as np
 from jaxtyping import Array, Bool, Float, Int
 
 from .boundary import free_surface, held_at_zero, wall_contact
+from .config import DEFAULT_RELAXATION, FREE_SURFACE_CONDITIONS, ISPHConfig, ISPHParams, default_params
 from .failure import Failure, FailureKind, earliest, report
-from .kernels import SUPPORT_RADIUS, Kernel, lattice_laplacian_sum, lattice_sum
-from .neighbors import CellGrid, build_neighbor_list, suggested_capacities
+from .neighbors import NeighborCache, build_cache, build_neighbor_list, refresh
 from .operators import divergence, gather, laplacian, make_pairs, summation_density, symmetric_gradient
 from .particles import Particles
 from .solver import solve_spd
 from .timestep import adaptive_step, time_step_bounds
 
 
-FREE_SURFACE_CONDITIONS = ("held", "deficit")
-
-
-def _positive(name: str, value: float) -> None:
-    if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
-        raise ValueError(f"{name}: must be a finite number > 0, got {value!r}")
-
-
-@dataclass(frozen=True, kw_only=True)
-class ISPHConfig:
-    """Static structure of a particle run (hashable; changing it recompiles).
-
-    Lengths in metres, times in seconds. ``velocity_scale`` is the largest speed the run is
-    expected to reach (m/s); it sets the CFL bound on ``dt``. Capacities of 0 are sized
-    automatically from the spacing. ``wall_contact`` adds the wall contact after the projection
-    (``boundary.wall_contact``), for scenes whose thin fronts hit walls fast (the 3D dam break).
-    With ``adaptive_dt`` every step chooses its own size inside the compiled loop
-    (``sphjax.timestep.adaptive_step``: CFL number ``cfl_limit`` at the largest particle speed,
-    the viscous and gravity bounds) and ``dt`` is the largest step allowed; ``velocity_scale``
-    then sets no step.
-    """
-
-    dim: int
-    spacing: float
-    domain_lo: tuple[float, ...]
-    domain_hi: tuple[float, ...]
-    dt: float
-    velocity_scale: float
-    kernel: str = "cubic"
-    smoothing_ratio: float = 1.3
-    neighbor_capacity: int = 0
-    cell_capacity: int = 0
-    ppe_rtol: float = 1e-3
-    ppe_max_iterations: int = 2000
-    free_surface_threshold: float = 0.75
-    cfl_limit: float = 0.25
-    wall_contact: bool = False
-    free_surface: str = "held"
-    adaptive_dt: bool = False
-
-    def __post_init__(self):
-        if self.dim not in (2, 3):
-            raise ValueError(f"dim: must be 2 or 3, got {self.dim!r}")
-        for name in ("spacing", "dt", "velocity_scale", "ppe_rtol", "cfl_limit"):
-            _positive(name, getattr(self, name))
-        if not 1.0 <= self.smoothing_ratio <= 2.0:
-            raise ValueError(f"smoothing_ratio: h / spacing must lie in [1, 2], got {self.smoothing_ratio}")
-        if not 0.0 < self.free_surface_threshold < 1.0:
-            raise ValueError(f"free_surface_threshold: must lie in (0, 1), got {self.free_surface_threshold}")
-        if self.ppe_rtol >= 1.0:
-            raise ValueError(f"ppe_rtol: must lie in (0, 1), got {self.ppe_rtol}")
-        if self.ppe_max_iterations < 1:
-            raise ValueError(f"ppe_max_iterations: must be >= 1, got {self.ppe_max_iterations}")
-        if self.free_surface not in FREE_SURFACE_CONDITIONS:
-            raise ValueError(
-                f"free_surface: must be one of {', '.join(FREE_SURFACE_CONDITIONS)}, got {self.free_surface!r}"
-            )
-        for name in ("wall_contact", "adaptive_dt"):
-            if not isinstance(getattr(self, name), bool):
-                raise ValueError(f"{name}: must be True or False, got {getattr(self, name)!r}")
-        if self.cfl_limit > 1.0:
-            raise ValueError(f"cfl_limit: must lie in (0, 1], got {self.cfl_limit}")
-        for name in ("neighbor_capacity", "cell_capacity"):
-            if getattr(self, name) < 0:
-                raise ValueError(f"{name}: must be >= 0 (0 sizes it automatically), got {getattr(self, name)}")
-        for name in ("domain_lo", "domain_hi"):
-            if len(getattr(self, name)) != self.dim:
-                raise ValueError(f"{name}: must have dim = {self.dim} coordinates, got {getattr(self, name)}")
-        Kernel(name=self.kernel, dim=self.dim)
-        CellGrid(lo=self.domain_lo, hi=self.domain_hi, cutoff=self.cutoff)
-
-    @classmethod
-    def from_dict(cls, values: dict) -> "ISPHConfig":
-        """Build a config from a mapping, refusing keys that are not fields."""
-        known = {f.name for f in fields(cls)}
-        unknown = sorted(set(values) - known)
-        if unknown:
-            raise ValueError(f"{unknown[0]}: unknown ISPHConfig key; allowed: {', '.join(sorted(known))}")
-        converted = dict(values)
-        for name in ("domain_lo", "domain_hi"):
-            if name in converted:
-                converted[name] = tuple(float(v) for v in converted[name])
-        return cls(**converted)
-
-    @property
-    def smoothing_length(self) -> float:
-        return self.smoothing_ratio * self.spacing
-
-    @property
-    def cutoff(self) -> float:
-        return SUPPORT_RADIUS * self.smoothing_length
-
-    @property
-    def kernel_function(self) -> Kernel:
-        return Kernel(name=self.kernel, dim=self.dim)
-
-    @property
-    def grid(self) -> CellGrid:
-        return CellGrid(lo=self.domain_lo, hi=self.domain_hi, cutoff=self.cutoff)
-
-    @cached_property
-    def particle_volume(self) -> float:
-        """Volume per particle (m^d) that makes summation density equal rho0 on the initial lattice."""
-        return 1.0 / lattice_sum(self.kernel_function, self.spacing, self.smoothing_length)
-
-    @cached_property
-    def full_laplacian_weight(self) -> float:
-        """V sum_j w_ij of the Shao–Lo Laplacian over a full support on the initial lattice (1/m^2)."""
-        return self.particle_volume * lattice_laplacian_sum(self.kernel_function, self.spacing, self.smoothing_length)
-
-    @property
-    def capacities(self) -> tuple[int, int]:
-        """(neighbour capacity, cell capacity) in use."""
-        grid = self.grid
-        auto = suggested_capacities(self.dim, self.cutoff / self.spacing, max(grid.cell_size) / self.spacing)
-        return (self.neighbor_capacity or auto[0], self.cell_capacity or auto[1])
-
-
-class ISPHParams(eqx.Module):
-    """What a study varies (SI units): rest density rho0 (kg/m^3), gravity vector (m/s^2),
-    kinematic viscosity (m^2/s) and the relaxation coefficient alpha (dimensionless, 0..1)."""
-
-    density: Float[Array, ""]
-    gravity: Float[Array, " d"]
-    viscosity: Float[Array, ""]
-    relaxation: Float[Array, ""]
-
-
-DEFAULT_RELAXATION = 0.1
-
-
-def default_params(dim: int, *, density=1000.0, gravity=9.81, viscosity=1.0e-6, relaxation=DEFAULT_RELAXATION):
-    """Water at 20 °C under gravity ``gravity`` (m/s^2, pointing down the last axis)."""
-    g = np.zeros(dim)
-    g[-1] = -gravity
-    return ISPHParams(
-        density=jnp.asarray(density, dtype=float),
-        gravity=jnp.asarray(g, dtype=float),
-        viscosity=jnp.asarray(viscosity, dtype=float),
-        relaxation=jnp.asarray(relaxation, dtype=float),
-    )
-
-
 class ISPHState(eqx.Module):
     """What evolves: the particles, the time (s) and the step count; ``dt`` is the size of the
     last step taken (s, 0 before the first) and ``horizon`` the time (s) adaptive steps do not
-    pass (``inf``: none), which ``sphjax.simulate`` sets so that outputs land on their times."""
+    pass (``inf``: none), which ``sphjax.simulate`` sets so that outputs land on their times.
+    ``neighbors`` is the reused neighbour list of a config with ``neighbor_skin`` > 0 (None: the
+    step builds one afresh)."""
 
     particles: Particles
     time: Float[Array, ""]
     step: Int[Array, ""]
     dt: Float[Array, ""]
     horizon: Float[Array, ""]
+    neighbors: NeighborCache | None = None
 
 
-def initial_state(particles: Particles) -> ISPHState:
+def initial_state(particles: Particles, config: ISPHConfig | None = None) -> ISPHState:
+    """The state at t = 0; with a ``config`` whose ``neighbor_skin`` is > 0 it carries a neighbour
+    list built for that config."""
     dtype = particles.position.dtype
-    return ISPHState(
+    state = ISPHState(
         particles=particles,
         time=jnp.zeros((), dtype=dtype),
         step=jnp.zeros((), dtype=jnp.int32),
         dt=jnp.zeros((), dtype=dtype),
         horizon=jnp.asarray(jnp.inf, dtype=dtype),
     )
+    return state if config is None else with_neighbor_list(state, config)
+
+
+def with_neighbor_list(state: ISPHState, config: ISPHConfig) -> ISPHState:
+    """``state`` carrying a neighbour list freshly built for ``config`` if its ``neighbor_skin`` is
+    > 0 (e.g. after its capacities changed), else carrying none."""
+    if config.neighbor_skin == 0:
+        return eqx.tree_at(lambda s: s.neighbors, state, None, is_leaf=lambda x: x is None)
+    particles = state.particles
+    cache = build_cache(particles.position, particles.active, config.list_grid, *config.capacities)
+    return eqx.tree_at(lambda s: s.neighbors, state, cache, is_leaf=lambda x: x is None)
 
 
 class StepDiagnostics(eqx.Module):
     """What one step reports; all scalars. ``first_neighbor_overflow`` is the first particle with more
     neighbours than the capacity (-1 if none: no overflow, or a cell over its capacity); ``dt`` the
-    step's size (s)."""
+    step's size (s); ``neighbor_build`` whether the step built its neighbour list (always, without a
+    skin). With a skin, ``max_neighbors`` counts the list's pairs, out to the cut-off plus the skin."""
 
     ppe_iterations: Int[Array, ""]
     ppe_residual: Float[Array, ""]
@@ -244,6 +114,7 @@ class StepDiagnostics(eqx.Module):
     nonfinite: Bool[Array, ""]
     first_nonfinite: Int[Array, ""]
     dt: Float[Array, ""]
+    neighbor_build: Bool[Array, ""]
 
     def failure(self, step) -> Failure:
         """The step's failure: a neighbour-list overflow, else a non-finite value, else a particle out of the domain."""
@@ -316,6 +187,10 @@ def make_step_with_pairs(config: ISPHConfig):
     volume = config.particle_volume
     grid = config.grid
     neighbor_capacity, cell_capacity = config.capacities
+    list_grid = config.list_grid
+    skin = config.neighbor_skin
+    lo = jnp.asarray(config.domain_lo)
+    hi = jnp.asarray(config.domain_hi)
     with jax.ensure_compile_time_eval():
         self_weight = float(kernel.value(jnp.zeros(()), h))
 
@@ -328,8 +203,21 @@ def make_step_with_pairs(config: ISPHConfig):
             dt = adaptive_step(config, params, speed, state.time, state.horizon).astype(dtype)
         else:
             dt = config.dt
-        neighbors = build_neighbor_list(position, particles.active, grid, neighbor_capacity, cell_capacity)
-        pairs = make_pairs(position, neighbors, kernel, h)
+        if state.neighbors is None:
+            cache = None
+            neighbors = build_neighbor_list(position, particles.active, grid, neighbor_capacity, cell_capacity)
+            built = jnp.asarray(True)
+            out_of_domain = neighbors.out_of_domain
+            pairs = make_pairs(position, neighbors, kernel, h)
+        else:
+            if skin == 0:
+                raise ValueError("state.neighbors: the state carries a neighbour list but config.neighbor_skin is 0")
+            listed = (state.neighbors, position, particles.active, list_grid, neighbor_capacity, cell_capacity)
+            cache, built = refresh(*listed, skin)
+            neighbors = cache.neighbors
+            outside = jnp.any((position < lo[None, :].astype(dtype)) | (position >= hi[None, :].astype(dtype)), axis=1)
+            out_of_domain = particles.active & outside
+            pairs = make_pairs(position, neighbors, kernel, h, cutoff=config.cutoff)
         fluid = particles.is_fluid
         rho0 = params.density
         density = summation_density(pairs, rho0 * volume, self_weight)
@@ -393,8 +281,8 @@ def make_step_with_pairs(config: ISPHConfig):
             first_neighbor_overflow=jnp.where(jnp.any(crowded), jnp.argmax(crowded), -1),
             max_neighbors=jnp.max(neighbors.count),
             max_cell_occupancy=neighbors.cell_occupancy_max,
-            out_of_domain=jnp.sum(neighbors.out_of_domain),
-            first_out_of_domain=jnp.argmax(neighbors.out_of_domain),
+            out_of_domain=jnp.sum(out_of_domain),
+            first_out_of_domain=jnp.argmax(out_of_domain),
             max_speed=max_speed,
             cfl=max_speed * dt / h,
             density_error=jnp.max(jnp.where(interior, jnp.abs(density - rho0), 0.0)) / rho0,
@@ -402,6 +290,7 @@ def make_step_with_pairs(config: ISPHConfig):
             nonfinite=~jnp.all(finite),
             first_nonfinite=jnp.argmin(finite),
             dt=jnp.asarray(dt, dtype=dtype),
+            neighbor_build=built,
         )
         new_particles = eqx.tree_at(
             lambda q: (q.position, q.velocity, q.pressure),
@@ -414,6 +303,7 @@ def make_step_with_pairs(config: ISPHConfig):
             step=state.step + 1,
             dt=jnp.asarray(dt, dtype=dtype),
             horizon=state.horizon,
+            neighbors=cache,
         )
         return new_state, diagnostics, pairs
 

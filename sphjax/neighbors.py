@@ -1,7 +1,10 @@
 """Cell-list neighbour search into a fixed-capacity neighbour list.
 
 Particles are binned into cubic cells no smaller than the cut-off radius and sorted by cell; each
-particle then scans the 3^d cells around its own. The result has a fixed shape: ``capacity``
+particle then scans the 3^d cells around its own. A :class:`NeighborCache` holds a list built with
+a larger radius (cut-off + skin) and the positions it was built at, so that it can be reused
+(Verlet's list): :func:`refresh` rebuilds it, inside the compiled loop, only once some particle has
+moved more than half the skin since the build or the set of active particles has changed. The result has a fixed shape: ``capacity``
 neighbour slots per particle. When a cell holds more than ``cell_capacity`` particles or a particle
 has more than ``capacity`` neighbours, entries are dropped and ``overflow`` is set: the caller must
 rebuild with larger capacities (``sphjax.simulate`` does). Work and memory are O(n).
@@ -137,3 +140,51 @@ def suggested_capacities(dim: int, cutoff_over_spacing: float, cell_size_over_sp
     ball = math.pi * cutoff_over_spacing**2 if dim == 2 else 4.0 / 3.0 * math.pi * cutoff_over_spacing**3
     cell = cell_size_over_spacing**dim
     return int(math.ceil(1.5 * ball / 8.0) * 8), int(math.ceil(1.5 * cell / 4.0) * 4) + 4
+
+
+class NeighborCache(eqx.Module):
+    """A neighbour list built at ``reference`` with the grid's cut-off (the interaction cut-off plus
+    a skin), the active set it was built for, and the number of builds so far."""
+
+    neighbors: NeighborList
+    reference: Float[Array, "n d"]
+    active: Bool[Array, " n"]
+    builds: Int[Array, ""]
+
+
+def build_cache(
+    position: Float[Array, "n d"], active: Bool[Array, " n"], grid: CellGrid, capacity: int, cell_capacity: int
+) -> NeighborCache:
+    """A fresh :class:`NeighborCache` at ``position`` (``grid.cutoff`` is the list's radius)."""
+    return NeighborCache(
+        neighbors=build_neighbor_list(position, active, grid, capacity, cell_capacity),
+        reference=jax.lax.stop_gradient(position),
+        active=active,
+        builds=jnp.ones((), dtype=jnp.int32),
+    )
+
+
+def refresh(
+    cache: NeighborCache,
+    position: Float[Array, "n d"],
+    active: Bool[Array, " n"],
+    grid: CellGrid,
+    capacity: int,
+    cell_capacity: int,
+    skin: float,
+) -> tuple[NeighborCache, Bool[Array, ""]]:
+    """``cache`` if it still lists every pair closer than ``grid.cutoff - skin`` at ``position``, else
+    a rebuilt one; and whether it was rebuilt.
+
+    No pair can have closed in by more than the skin while no particle has moved more than half of
+    it since the build, so a pair within the interaction cut-off now was within the list's radius
+    then; a particle that became active (or inactive) since is not in (or still in) the list.
+    """
+    moved = jnp.max(jnp.where(active, jnp.sum((position - cache.reference) ** 2, axis=1), 0.0))
+    stale = (moved > (0.5 * skin) ** 2) | jnp.any(active != cache.active)
+
+    def rebuild(cache):
+        fresh = build_cache(position, active, grid, capacity, cell_capacity)
+        return eqx.tree_at(lambda c: c.builds, fresh, cache.builds + 1)
+
+    return jax.lax.cond(stale, rebuild, lambda cache: cache, cache), stale

@@ -27,15 +27,22 @@ class Pairs(eqx.Module):
     laplacian_weight: Float[Array, "n k"]
 
 
-def make_pairs(position: Float[Array, "n d"], neighbors: NeighborList, kernel: Kernel, h: float) -> Pairs:
+def make_pairs(
+    position: Float[Array, "n d"], neighbors: NeighborList, kernel: Kernel, h: float, cutoff: float | None = None
+) -> Pairs:
     """Evaluate kernel values and gradients for every listed pair.
 
     ``laplacian_weight`` is :func:`~sphjax.kernels.laplacian_pair_weight`, the non-negative pair
-    weight of the Shao–Lo / Morris Laplacian.
+    weight of the Shao–Lo / Morris Laplacian. With ``cutoff`` (a list built with a larger radius,
+    :class:`~sphjax.neighbors.NeighborCache`) only the pairs closer than it are kept in ``mask``.
     """
     mask = neighbors.mask
     offset = jnp.where(mask[..., None], position[:, None, :] - position[neighbors.indices], 0.0)
     r2 = jnp.sum(offset**2, axis=-1)
+    if cutoff is not None:
+        mask = mask & (r2 < cutoff**2)
+        offset = jnp.where(mask[..., None], offset, 0.0)
+        r2 = jnp.where(mask, r2, 0.0)
     r = jnp.sqrt(jnp.where(mask, r2, 1.0))
     weight = jnp.where(mask, kernel.value(r, h), 0.0)
     gradient = jnp.where(mask[..., None], kernel_gradient(kernel, offset, h), 0.0)

@@ -23,7 +23,7 @@ import numpy as np
 from tqdm.auto import tqdm
 
 from .failure import Failure, FailureKind, checked, no_failure
-from .isph import ISPHConfig, ISPHParams, ISPHState, check_inputs, make_step
+from .isph import ISPHConfig, ISPHParams, ISPHState, check_inputs, make_step, with_neighbor_list
 from .timestep import reached
 
 
@@ -162,7 +162,9 @@ def simulate(
     """Advance ``state`` by ``steps`` steps, or to the time ``until`` (s); returns (state, config,
     diagnostics).
 
-    ``config`` is returned because an overflow may have enlarged its capacities. ``diagnostics``
+    ``config`` is returned because an overflow may have enlarged its capacities. With
+    ``config.neighbor_skin`` > 0 the state is given a neighbour list if it has none (and a fresh one
+    after capacities grow). ``diagnostics``
     maps each :class:`~sphjax.isph.StepDiagnostics` field to a NumPy array over all steps.
     ``callback(state, diagnostics_of_chunk)`` is called after every chunk: ``chunk`` steps, or with
     ``interval`` (s) at every multiple of it after the start, the last chunk ending at ``until``.
@@ -181,6 +183,8 @@ def simulate(
     if chunk < 1:
         raise ValueError(f"chunk: must be >= 1, got {chunk}")
     check_inputs(state, params, config)
+    if (config.neighbor_skin > 0) != (state.neighbors is not None):
+        state = with_neighbor_list(state, config)
     if config.adaptive_dt and until is not None:
         run = (until, interval, chunk, callback, progress, max_capacity_doublings)
         return _simulate_until(state, params, config, *run)
@@ -198,6 +202,7 @@ def simulate(
         diagnostics = jax.tree_util.tree_map(np.asarray, diagnostics)
         if failure.kind == FailureKind.NEIGHBOR_OVERFLOW:
             config, doublings = _enlarged(config, state, failure, doublings, max_capacity_doublings)
+            state = with_neighbor_list(state, config) if state.neighbors is not None else state
             continue
         check_chunk(failure, diagnostics, state, config)
         state = candidate
@@ -247,6 +252,7 @@ def _simulate_until(state, params, config, until, interval, chunk, callback, pro
             diagnostics = jax.tree_util.tree_map(np.asarray, diagnostics)
             if failure.kind == FailureKind.NEIGHBOR_OVERFLOW:
                 config, doublings = _enlarged(config, state, failure, doublings, max_capacity_doublings)
+                state = with_neighbor_list(state, config) if state.neighbors is not None else state
                 continue
             length = int(candidate.step) - int(state.step)
             diagnostics = jax.tree_util.tree_map(lambda a: a[:length], diagnostics)
