@@ -57,13 +57,20 @@ def make_pairs(
     )
 
 
+BARRIER_BACKENDS = ("cpu",)
+
+
 def gather(pairs: Pairs, field: Array) -> Array:
     """Values of ``field`` at each particle's neighbours, shape (n, k, ...).
 
-    The gather is kept out of the fusion with the sum that follows: XLA's CPU backend runs the fused
-    form about twice as slowly.
+    On the backends in ``BARRIER_BACKENDS`` (the CPU) the gather is kept out of the fusion with the
+    sum that follows, whose fused form XLA's CPU backend runs about twice as slowly; elsewhere (GPU)
+    it is left to fuse, so that the gathered values need not be written to memory.
     """
-    return jax.lax.optimization_barrier(field[pairs.indices])
+    values = field[pairs.indices]
+    if jax.default_backend() in BARRIER_BACKENDS:
+        return jax.lax.optimization_barrier(values)
+    return values
 
 
 def summation_density(pairs: Pairs, mass: float | Array, self_weight: float | Array) -> Float[Array, " n"]:
