@@ -17,7 +17,7 @@ sizes and from the first size >= 1e4 on.
 from __future__ import annotations
 
 import argparse
-import math
+from types import SimpleNamespace
 
 import jax
 import jax.numpy as jnp
@@ -28,7 +28,7 @@ from sphjax import make_step, rollout
 from sphjax.boundary import free_surface, held_at_zero
 from sphjax.multilevel import multilevel_preconditioner
 from sphjax.neighbors import build_neighbor_list
-from sphjax.operators import divergence, make_pairs, summation_density
+from sphjax.operators import divergence, gather, make_pairs, summation_density
 from sphjax.scenes import dam_break
 from sphjax.solver import solve_spd
 
@@ -60,10 +60,12 @@ def pressure_system(state, params, config):
 
 
 def operator_of(system):
-    weight, row_sum, held, indices = system["weight"], system["row_sum"], system["held"], system["indices"]
+    """The step's pressure operator (``sphjax.isph``), with the step's gather."""
+    weight, row_sum, held = system["weight"], system["row_sum"], system["held"]
+    pairs = SimpleNamespace(indices=system["indices"])
 
     def operator(p):
-        neighbours = jax.lax.optimization_barrier(jnp.where(held, 0.0, p)[indices])
+        neighbours = gather(pairs, jnp.where(held, 0.0, p))
         return jnp.where(held, p, row_sum * p - jnp.sum(weight * neighbours, axis=1))
 
     return operator

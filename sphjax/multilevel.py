@@ -48,6 +48,7 @@ import numpy as np
 from jaxtyping import Array, Bool, Float, Int
 
 from .neighbors import CellGrid
+from .operators import BARRIER_BACKENDS
 
 SMOOTHING_RANGE = 6.0
 SPECTRUM_BOUND = 2.0
@@ -237,7 +238,9 @@ def multilevel_preconditioner(
     fine_inverse_diagonal = 1.0 / fine_diagonal
 
     def fine_matvec(p):
-        neighbours = jax.lax.optimization_barrier(p[indices])
+        neighbours = p[indices]
+        if jax.default_backend() in BARRIER_BACKENDS:
+            neighbours = jax.lax.optimization_barrier(neighbours)
         applied = row_sum * p - jnp.sum(pair_weight * neighbours, axis=1)
         return jnp.where(held, p, applied)
 
