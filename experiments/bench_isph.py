@@ -1,6 +1,7 @@
 """Throughput of the stabilized-ISPH step on dam-break blocks of particles, 2D and 3D.
 
-    python -m experiments.bench_isph [--sizes N ...] [--dim 2|3|both] [--steps 5] [--repeats 3] [--json PATH]
+    python -m experiments.bench_isph [--sizes N ...] [--dim 2|3|both] [--steps 5] [--repeats 3]
+                                     [--skin DX] [--adaptive CFL] [--json PATH]
 
 For each target particle count (fluid + wall; the dam-break resolution a/dx is chosen to come closest)
 the script builds ``sphjax.scenes.dam_break``, compiles ``rollout(make_step(config), ...)`` over
@@ -16,6 +17,11 @@ from that state (best of ``--repeats``, ``block_until_ready``). It reports
   the next, as in CG), so neither per-call dispatch nor hoisting distorts them,
 * the share of the step spent in matvecs (PPE iterations × matvec time / step time),
 * the ratio "PPE matvec interactions/s ÷ bare density-sum interactions/s" (the issue's target is ≥ 50 %),
+* with ``--skin`` (spacings, ``ISPHConfig.neighbor_skin``) the neighbour builds per timed step and
+  the build's share of the step (builds per step × build time / step time); with ``--adaptive`` the
+  step is chosen at that CFL number (``ISPHConfig.adaptive_dt``),
+* the bytes per particle XLA plans for one compiled step (arguments + outputs + temporaries,
+  ``compiled.memory_analysis()``),
 * per dimension, the cost growth exponent: the fitted log-log slope of time per step against N.
 
 Defaults finish in a few minutes on 2 CPU cores; ``--sizes 10000 100000 1000000`` reaches 1e6 where
@@ -150,9 +156,26 @@ def chained_time(body, init, operands: tuple, repeats: int, min_seconds: float =
     return best_time(lambda: jax.block_until_ready(run(init, operands)), repeats) / k
 
 
-def bench_one(dim: int, target: int, steps: int, repeats: int) -> dict:
+def step_options(skin: float, cfl: float | None, spacing: float) -> dict:
+    """Config overrides for a skin of ``skin`` spacings and, with ``cfl``, the adaptive step at that CFL number."""
+    options = {"neighbor_skin": skin * spacing}
+    if cfl is not None:
+        options.update(adaptive_dt=True, cfl_limit=cfl, dt=1.0)
+    return options
+
+
+def bytes_per_particle(step, state, params) -> float:
+    """Arguments + outputs + temporaries XLA plans for one compiled step, per particle slot."""
+    compiled = jax.jit(lambda s, p: sphjax.rollout(step, s, p, 1)).lower(state, params).compile()
+    m = compiled.memory_analysis()
+    return (m.argument_size_in_bytes + m.output_size_in_bytes + m.temp_size_in_bytes) / state.particles.capacity
+
+
+def bench_one(dim: int, target: int, steps: int, repeats: int, skin: float = 0.0, cfl: float | None = None) -> dict:
     resolution = resolution_for(dim, target)
-    scene = dam_break(dim=dim, resolution=resolution, layers=WALL_LAYERS)
+    base = dam_break(dim=dim, resolution=resolution, layers=WALL_LAYERS)
+    options = step_options(skin, cfl, base.config.spacing)
+    scene = dam_break(dim=dim, resolution=resolution, layers=WALL_LAYERS, **options)
     config, params = scene.config, scene.params
     particles = scene.state.particles
     n = particles.capacity
@@ -160,9 +183,11 @@ def bench_one(dim: int, target: int, steps: int, repeats: int) -> dict:
     sphjax.check_inputs(scene.state, params, config)
 
     step = sphjax.make_step(config)
+    first = sphjax.with_neighbor_list(scene.state, config)
+    memory = bytes_per_particle(step, first, params)
     run = jax.jit(lambda state, p: sphjax.rollout(step, state, p, steps))
     t0 = time.perf_counter()
-    warmed, _, _ = jax.block_until_ready(run(scene.state, params))
+    warmed, _, _ = jax.block_until_ready(run(first, params))
     compile_s = time.perf_counter() - t0
     start = warmed
     _final, diagnostics, _ = jax.block_until_ready(run(start, params))
@@ -172,9 +197,11 @@ def bench_one(dim: int, target: int, steps: int, repeats: int) -> dict:
     per_step = rollout_s / steps
     iterations = np.asarray(diagnostics.ppe_iterations)
 
+    builds = float(np.mean(np.asarray(diagnostics.neighbor_build)))
+    steps_dt = np.asarray(diagnostics.dt)
     # The same neighbour list, for the bare sums: built at the timed rollout's starting positions.
     position, active = start.particles.position, start.particles.active
-    grid = config.grid
+    grid = config.list_grid
     build = jax.jit(lambda x, a: sphjax.build_neighbor_list(x, a, grid, neighbor_capacity, cell_capacity))
     neighbors = jax.block_until_ready(build(position, active))
     build_s = loop_time(build, (position, active), repeats)
@@ -221,6 +248,11 @@ def bench_one(dim: int, target: int, steps: int, repeats: int) -> dict:
     return {
         "dim": dim,
         "resolution": resolution,
+        "neighbor_skin_spacings": skin,
+        "adaptive_cfl": cfl,
+        "dt_mean_s": float(steps_dt.mean()),
+        "bytes_per_particle": memory,
+        "neighbor_builds_per_step": builds,
         "particles": n,
         "fluid_particles": int(np.sum(np.asarray(particles.is_fluid))),
         "neighbor_capacity": neighbor_capacity,
@@ -245,6 +277,7 @@ def bench_one(dim: int, target: int, steps: int, repeats: int) -> dict:
         "matvec_fused_s": fused_s,
         "matvec_fused_interactions_per_s": interactions / fused_s,
         "ppe_share_of_step": float(iterations.mean()) * matvec_s / per_step,
+        "neighbor_share_of_step": builds * build_s / per_step,
     }
 
 
@@ -261,6 +294,8 @@ def main(argv=None):
     parser.add_argument("--dim", choices=("2", "3", "both"), default="both")
     parser.add_argument("--steps", type=int, default=5, help="steps per timed rollout")
     parser.add_argument("--repeats", type=int, default=3, help="timings taken; the best is kept")
+    parser.add_argument("--skin", type=float, default=0.0, help="neighbour-list skin in spacings (0: rebuilt every step)")
+    parser.add_argument("--adaptive", type=float, default=None, metavar="CFL", help="adaptive step at this CFL number")
     parser.add_argument("--json", help="write the measurements to this JSON file")
     args = parser.parse_args(argv)
     dims = (2, 3) if args.dim == "both" else (int(args.dim),)
@@ -276,15 +311,19 @@ def main(argv=None):
     header = (
         f"{'d':>1} {'a/dx':>5} {'N':>8} {'nbrs':>5} {'ms/step':>9} {'part-steps/s':>12} {'inter/s':>9} "
         f"{'PPE it':>6} {'ms/it':>7} {'build ms':>8} {'dens ms':>8} {'mv ms':>7} {'dens i/s':>9} {'mv i/s':>9} "
-        f"{'mv/dens':>7} {'PPE%':>5} {'fused ms':>8}"
+        f"{'mv/dens':>7} {'PPE%':>5} {'fused ms':>8} {'builds':>6} {'nbr%':>5} {'B/part':>7}"
     )
     for dim in dims:
         sizes = args.sizes or DEFAULT_SIZES[dim]
-        print(f"\n{dim}D dam break, {args.steps}-step rollouts, best of {args.repeats}")
+        stepping = "fixed dt" if args.adaptive is None else f"adaptive dt at CFL {args.adaptive}"
+        print(
+            f"\n{dim}D dam break, {args.steps}-step rollouts, best of {args.repeats}, {stepping}, "
+            f"neighbour skin {args.skin} dx"
+        )
         print(header)
         rows = []
         for target in sizes:
-            r = bench_one(dim, target, args.steps, args.repeats)
+            r = bench_one(dim, target, args.steps, args.repeats, args.skin, args.adaptive)
             rows.append(r)
             print(
                 f"{dim:>1} {r['resolution']:>5} {r['particles']:>8} {r['mean_neighbors']:>5.1f} "
@@ -294,7 +333,8 @@ def main(argv=None):
                 f"{1e3 * r['density_sum_s']:>8.3f} {1e3 * r['matvec_s']:>7.3f} "
                 f"{r['density_interactions_per_s']:>9.3g} {r['matvec_interactions_per_s']:>9.3g} "
                 f"{100 * r['matvec_over_density']:>6.0f}% {100 * r['ppe_share_of_step']:>4.0f}% "
-                f"{1e3 * r['matvec_fused_s']:>8.3f}",
+                f"{1e3 * r['matvec_fused_s']:>8.3f} {r['neighbor_builds_per_step']:>6.2f} "
+                f"{100 * r['neighbor_share_of_step']:>4.0f}% {r['bytes_per_particle']:>7.0f}",
                 flush=True,
             )
         results.extend(rows)

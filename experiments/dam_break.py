@@ -74,6 +74,12 @@ def parse_args(argv=None):
         help="neighbour-list skin in particle spacings (ISPHConfig.neighbor_skin / dx); 0 rebuilds every step",
     )
     parser.add_argument(
+        "--preconditioner",
+        choices=sphjax.PRECONDITIONERS,
+        default="jacobi",
+        help="of the pressure solve (ISPHConfig.ppe_preconditioner)",
+    )
+    parser.add_argument(
         "--time-step",
         choices=("fixed", "adaptive"),
         default="fixed",
@@ -192,6 +198,7 @@ def main(argv=None) -> dict:
     adaptive = args.time_step == "adaptive"
     stepping = {"adaptive_dt": True, "cfl_limit": args.cfl, "dt": args.max_dt} if adaptive else {}
     stepping["neighbor_skin"] = args.skin * args.column / args.resolution
+    stepping["ppe_preconditioner"] = args.preconditioner
     scene = scenes.dam_break(
         dim=args.dim,
         column=a,
@@ -285,6 +292,7 @@ def main(argv=None) -> dict:
         "dt": config.dt,
         "time_step": args.time_step,
         "neighbor_skin": config.neighbor_skin,
+        "ppe_preconditioner": config.ppe_preconditioner,
         "neighbor_builds": int(np.sum(history["neighbor_build"])),
         "dt_min": float(np.min(history["dt"])),
         "dt_mean": float(np.mean(history["dt"])),

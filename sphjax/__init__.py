@@ -11,6 +11,7 @@ from .io import RunWriter, read_diagnostics, read_metadata, read_snapshots
 from .isph import (
     DEFAULT_RELAXATION,
     FREE_SURFACE_CONDITIONS,
+    PRECONDITIONERS,
     ISPHConfig,
     ISPHParams,
     ISPHState,
@@ -53,6 +54,7 @@ __all__ = [
     "Failure",
     "FailureKind",
     "FREE_SURFACE_CONDITIONS",
+    "PRECONDITIONERS",
     "ISPHConfig",
     "ISPHParams",
     "ISPHState",

@@ -17,6 +17,7 @@ from .neighbors import CellGrid, suggested_capacities
 
 
 FREE_SURFACE_CONDITIONS = ("held", "deficit")
+PRECONDITIONERS = ("jacobi", "multilevel")
 
 
 def _positive(name: str, value: float) -> None:
@@ -38,6 +39,9 @@ class ISPHConfig:
     then sets no step. ``neighbor_skin`` (m) > 0 keeps the neighbour list, built with the cut-off
     plus the skin, in the state and rebuilds it only when some particle has moved more than half
     the skin (``sphjax.neighbors.refresh``); 0 builds it afresh at every step.
+    ``ppe_preconditioner`` is the pressure solve's: ``"jacobi"`` or ``"multilevel"``
+    (``sphjax.multilevel``; a step whose multilevel solve misses ``ppe_rtol`` is solved again with
+    Jacobi).
     """
 
     dim: int
@@ -58,6 +62,7 @@ class ISPHConfig:
     free_surface: str = "held"
     adaptive_dt: bool = False
     neighbor_skin: float = 0.0
+    ppe_preconditioner: str = "jacobi"
 
     def __post_init__(self):
         if self.dim not in (2, 3):
@@ -72,6 +77,10 @@ class ISPHConfig:
             raise ValueError(f"ppe_rtol: must lie in (0, 1), got {self.ppe_rtol}")
         if self.ppe_max_iterations < 1:
             raise ValueError(f"ppe_max_iterations: must be >= 1, got {self.ppe_max_iterations}")
+        if self.ppe_preconditioner not in PRECONDITIONERS:
+            raise ValueError(
+                f"ppe_preconditioner: must be one of {', '.join(PRECONDITIONERS)}, got {self.ppe_preconditioner!r}"
+            )
         if self.free_surface not in FREE_SURFACE_CONDITIONS:
             raise ValueError(
                 f"free_surface: must be one of {', '.join(FREE_SURFACE_CONDITIONS)}, got {self.free_surface!r}"

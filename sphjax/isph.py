@@ -7,8 +7,8 @@ Per step, with one neighbour list built at the current positions:
    summation density, the Shao–Lo Laplacian, p = 0 on dry-wall particles, p held at the pressure
    they carry on inflow particles (kind INFLOW: prescribed velocity and pressure, see
    ``coupling.interface``) and the free-surface condition p = 0 in one of two forms (config
-   ``free_surface``), solved matrix-free by Jacobi-preconditioned CG warm-started from the last
-   pressure;
+   ``free_surface``), solved matrix-free by CG warm-started from the last pressure, preconditioned
+   by Jacobi or by aggregation multigrid on the cells (config ``ppe_preconditioner``);
 3. projection: u = u* - (dt / rho0) grad p, with the pairwise-symmetric pressure gradient
    V sum_j (p_i + p_j) grad W_ij, which conserves momentum and lets positive wall pressure push
    fluid off the walls; then, where the config asks for it, the wall contact
@@ -37,6 +37,8 @@ stabilization.
 
 from __future__ import annotations
 
+import functools
+
 import equinox as eqx
 import jax
 import jax.numpy as jnp
@@ -44,11 +46,12 @@ import numpy as np
 from jaxtyping import Array, Bool, Float, Int
 
 from .boundary import free_surface, held_at_zero, wall_contact
-from .config import DEFAULT_RELAXATION, FREE_SURFACE_CONDITIONS, ISPHConfig, ISPHParams, default_params
+from .config import DEFAULT_RELAXATION, FREE_SURFACE_CONDITIONS, PRECONDITIONERS, ISPHConfig, ISPHParams, default_params
 from .failure import Failure, FailureKind, earliest, report
 from .neighbors import NeighborCache, build_cache, build_neighbor_list, refresh
 from .operators import divergence, gather, laplacian, make_pairs, summation_density, symmetric_gradient
 from .particles import Particles
+from .multilevel import multilevel_preconditioner
 from .solver import solve_spd
 from .timestep import adaptive_step, time_step_bounds
 
@@ -245,7 +248,8 @@ def make_step_with_pairs(config: ISPHConfig):
             return jnp.where(held, p, applied)
 
         warm = jnp.where(held, prescribed, particles.pressure)
-        pressure, info = solve_spd(
+        solve = functools.partial(
+            solve_spd,
             operator,
             rhs,
             diagonal=diagonal,
@@ -253,6 +257,12 @@ def make_step_with_pairs(config: ISPHConfig):
             rtol=config.ppe_rtol,
             max_iterations=config.ppe_max_iterations,
         )
+        if config.ppe_preconditioner == "multilevel":
+            multilevel = multilevel_preconditioner(position, pairs.indices, pairs.mask, weight, row_sum, held, grid)
+            pressure, info = solve(preconditioner=multilevel)
+            pressure, info = jax.lax.cond(info.converged, lambda: (pressure, info), solve)
+        else:
+            pressure, info = solve()
         pressure = jnp.where(held, prescribed, pressure)
 
         pressure_gradient = symmetric_gradient(pairs, jnp.maximum(pressure, 0.0), volume)

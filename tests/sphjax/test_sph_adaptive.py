@@ -116,11 +116,15 @@ def test_adaptive_still_tank_stays_hydrostatic_at_rest():
 
 
 @pytest.mark.validate
-def test_adaptive_dam_break_front_against_martin_moyce():
+@pytest.mark.parametrize("preconditioner", ["jacobi", "multilevel"])
+def test_adaptive_dam_break_front_against_martin_moyce(preconditioner):
     """At CFL 0.4 the 2D dam break takes 294 steps (658 at the fixed CFL 0.2) and its front stays
-    within the peer SPlisHSPlasH's (0.118 unshifted, 0.037 shifted; docs/benchmarks.md)."""
+    within the peer SPlisHSPlasH's (0.118 unshifted, 0.037 shifted; docs/benchmarks.md), with either
+    preconditioner of the pressure solve."""
     scene = dam_break(resolution=40)
-    config = dataclasses.replace(scene.config, adaptive_dt=True, cfl_limit=0.4, dt=0.015)
+    config = dataclasses.replace(
+        scene.config, adaptive_dt=True, cfl_limit=0.4, dt=0.015, ppe_preconditioner=preconditioner
+    )
     a = scene.description["column"]
     history = [(0.0, 1.0)]
 
