@@ -97,6 +97,12 @@ def parse_args(argv=None):
         default="held",
         help="free-surface condition of the pressure solve (ISPHConfig.free_surface)",
     )
+    parser.add_argument(
+        "--compilation-cache",
+        default="output/jax_cache",
+        help="directory of JAX's persistent compilation cache, so that a repeated run skips compiling its "
+        "step ('none': compile every time)",
+    )
     parser.add_argument("--out", type=Path, default=Path("output/dam_break"))
     parser.add_argument("--json", type=Path, default=None, help="write the metrics here")
     parser.add_argument("--no-progress", action="store_true")
@@ -194,6 +200,9 @@ def plot_front(T, Z, path: Path, label: str, rms: dict) -> None:
 def main(argv=None) -> dict:
     started = time.perf_counter()
     args = parse_args(argv)
+    if args.compilation_cache != "none":
+        jax.config.update("jax_compilation_cache_dir", str(Path(args.compilation_cache).resolve()))
+        jax.config.update("jax_persistent_cache_min_compile_time_secs", 0.5)
     a = args.column
     adaptive = args.time_step == "adaptive"
     stepping = {"adaptive_dt": True, "cfl_limit": args.cfl, "dt": args.max_dt} if adaptive else {}

@@ -199,6 +199,7 @@ def test_experiments_write_their_files_and_metrics(tmp_path):
     out = tmp_path / "dam_break"
     metrics = dam_break.main(
         ["--resolution", "8", "--time", "0.05", "--out", str(out), "--json", str(out / "m.json"), "--no-progress"]
+        + ["--compilation-cache", "none"]
     )
     for key in (
         "front",
@@ -221,3 +222,10 @@ def test_experiments_write_their_files_and_metrics(tmp_path):
     assert metrics["front_rms_unshifted"] is None and "covers" in metrics["front_rms_problems"]["unshifted"]
     assert len(read_diagnostics(out / "run.h5")["step"]) == metrics["steps"]
     assert (out / "snapshots.png").stat().st_size > 0 and (out / "front.png").stat().st_size > 0
+
+    adaptive = dam_break.main(
+        ["--resolution", "8", "--time", "0.05", "--out", str(out), "--no-progress", "--time-step", "adaptive"]
+        + ["--compilation-cache", "none"]
+    )
+    np.testing.assert_allclose(adaptive["front_time_s"], [0.0, 0.015, 0.03, 0.045, 0.05], atol=1e-6)
+    assert adaptive["steps"] == len(read_diagnostics(out / "run.h5")["step"])
