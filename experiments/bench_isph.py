@@ -1,7 +1,8 @@
 """Throughput of the stabilized-ISPH step on dam-break blocks of particles, 2D and 3D.
 
     python -m experiments.bench_isph [--sizes N ...] [--dim 2|3|both] [--steps 5] [--repeats 3]
-                                     [--skin DX] [--adaptive CFL] [--json PATH]
+                                     [--skin DX] [--adaptive CFL] [--preconditioner jacobi|multilevel]
+                                     [--json PATH]
 
 For each target particle count (fluid + wall; the dam-break resolution a/dx is chosen to come closest)
 the script builds ``sphjax.scenes.dam_break``, compiles ``rollout(make_step(config), ...)`` over
@@ -156,9 +157,10 @@ def chained_time(body, init, operands: tuple, repeats: int, min_seconds: float =
     return best_time(lambda: jax.block_until_ready(run(init, operands)), repeats) / k
 
 
-def step_options(skin: float, cfl: float | None, spacing: float) -> dict:
-    """Config overrides for a skin of ``skin`` spacings and, with ``cfl``, the adaptive step at that CFL number."""
-    options = {"neighbor_skin": skin * spacing}
+def step_options(skin: float, cfl: float | None, spacing: float, preconditioner: str = "jacobi") -> dict:
+    """Config overrides for a skin of ``skin`` spacings, the pressure solve's preconditioner and, with
+    ``cfl``, the adaptive step at that CFL number."""
+    options = {"neighbor_skin": skin * spacing, "ppe_preconditioner": preconditioner}
     if cfl is not None:
         options.update(adaptive_dt=True, cfl_limit=cfl, dt=1.0)
     return options
@@ -171,10 +173,18 @@ def bytes_per_particle(step, state, params) -> float:
     return (m.argument_size_in_bytes + m.output_size_in_bytes + m.temp_size_in_bytes) / state.particles.capacity
 
 
-def bench_one(dim: int, target: int, steps: int, repeats: int, skin: float = 0.0, cfl: float | None = None) -> dict:
+def bench_one(
+    dim: int,
+    target: int,
+    steps: int,
+    repeats: int,
+    skin: float = 0.0,
+    cfl: float | None = None,
+    preconditioner: str = "jacobi",
+) -> dict:
     resolution = resolution_for(dim, target)
     base = dam_break(dim=dim, resolution=resolution, layers=WALL_LAYERS)
-    options = step_options(skin, cfl, base.config.spacing)
+    options = step_options(skin, cfl, base.config.spacing, preconditioner)
     scene = dam_break(dim=dim, resolution=resolution, layers=WALL_LAYERS, **options)
     config, params = scene.config, scene.params
     particles = scene.state.particles
@@ -250,6 +260,7 @@ def bench_one(dim: int, target: int, steps: int, repeats: int, skin: float = 0.0
         "resolution": resolution,
         "neighbor_skin_spacings": skin,
         "adaptive_cfl": cfl,
+        "ppe_preconditioner": preconditioner,
         "dt_mean_s": float(steps_dt.mean()),
         "bytes_per_particle": memory,
         "neighbor_builds_per_step": builds,
@@ -296,6 +307,7 @@ def main(argv=None):
     parser.add_argument("--repeats", type=int, default=3, help="timings taken; the best is kept")
     parser.add_argument("--skin", type=float, default=0.0, help="neighbour-list skin in spacings (0: rebuilt every step)")
     parser.add_argument("--adaptive", type=float, default=None, metavar="CFL", help="adaptive step at this CFL number")
+    parser.add_argument("--preconditioner", choices=sphjax.PRECONDITIONERS, default="jacobi", help="of the PPE solve")
     parser.add_argument("--json", help="write the measurements to this JSON file")
     args = parser.parse_args(argv)
     dims = (2, 3) if args.dim == "both" else (int(args.dim),)
@@ -318,12 +330,12 @@ def main(argv=None):
         stepping = "fixed dt" if args.adaptive is None else f"adaptive dt at CFL {args.adaptive}"
         print(
             f"\n{dim}D dam break, {args.steps}-step rollouts, best of {args.repeats}, {stepping}, "
-            f"neighbour skin {args.skin} dx"
+            f"neighbour skin {args.skin} dx, {args.preconditioner} preconditioner"
         )
         print(header)
         rows = []
         for target in sizes:
-            r = bench_one(dim, target, args.steps, args.repeats, args.skin, args.adaptive)
+            r = bench_one(dim, target, args.steps, args.repeats, args.skin, args.adaptive, args.preconditioner)
             rows.append(r)
             print(
                 f"{dim:>1} {r['resolution']:>5} {r['particles']:>8} {r['mean_neighbors']:>5.1f} "

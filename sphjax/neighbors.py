@@ -1,13 +1,16 @@
 """Cell-list neighbour search into a fixed-capacity neighbour list.
 
 Particles are binned into cubic cells no smaller than the cut-off radius and sorted by cell; each
-particle then scans the 3^d cells around its own. A :class:`NeighborCache` holds a list built with
-a larger radius (cut-off + skin) and the positions it was built at, so that it can be reused
-(Verlet's list): :func:`refresh` rebuilds it, inside the compiled loop, only once some particle has
-moved more than half the skin since the build or the set of active particles has changed. The result has a fixed shape: ``capacity``
-neighbour slots per particle. When a cell holds more than ``cell_capacity`` particles or a particle
-has more than ``capacity`` neighbours, entries are dropped and ``overflow`` is set: the caller must
+particle then scans the 3^d cells around its own, as 3^(d-1) rows of three cells that are
+consecutive in the sorted order. The result has a fixed shape: ``capacity`` neighbour slots per
+particle. When a row of three cells holds more than ``cell_capacity`` particles or a particle has
+more than ``capacity`` neighbours, entries are dropped and ``overflow`` is set: the caller must
 rebuild with larger capacities (``sphjax.simulate`` does). Work and memory are O(n).
+
+A :class:`NeighborCache` holds a list built with a larger radius (cut-off + skin) and the
+positions it was built at, so that it can be reused (Verlet's list): :func:`refresh` rebuilds it,
+inside the compiled loop, only once some particle has moved more than half the skin since the
+build or the set of active particles has changed.
 """
 
 from __future__ import annotations
@@ -83,7 +86,13 @@ def build_neighbor_list(
     capacity: int,
     cell_capacity: int,
 ) -> NeighborList:
-    """Neighbours within ``grid.cutoff`` of each active particle (inactive particles have none)."""
+    """Neighbours within ``grid.cutoff`` of each active particle (inactive particles have none).
+
+    The cells are numbered with the last axis fastest, so the three cells of a row along it that
+    surround a particle's cell hold consecutive particles once sorted by cell; each particle scans
+    the 3^(d-1) such rows, ``cell_capacity`` candidates from each (the capacity of a row of three
+    cells).
+    """
     n, dim = position.shape
     shape = grid.shape
     lo = jnp.asarray(grid.lo, dtype=position.dtype)
@@ -95,18 +104,21 @@ def build_neighbor_list(
     cell = jnp.where(active, _ravel(cell_index, shape), grid.cell_count)
     order = jnp.argsort(cell)
     start = jnp.searchsorted(cell[order], jnp.arange(grid.cell_count + 1), side="left")
-    occupancy = start[1:] - start[:-1]
     slots = jnp.arange(cell_capacity)
     own = jnp.arange(n)
     cutoff2 = grid.cutoff**2
+    last = cell_index[:, -1]
+    first_cell = jnp.maximum(last - 1, 0) - last
+    end_cell = jnp.minimum(last + 1, upper[-1] - 1) - last
 
-    def scan_cell(carry, offset):
-        indices, count = carry
+    def scan_row(carry, offset):
+        indices, count, fullest = carry
         neighbour = cell_index + offset[None, :]
         inside = jnp.all((neighbour >= 0) & (neighbour < upper[None, :]), axis=1)
-        neighbour_cell = _ravel(jnp.clip(neighbour, 0, upper[None, :] - 1), shape)
-        filled = jnp.where(inside & active, occupancy[neighbour_cell], 0)
-        slot = jnp.minimum(start[neighbour_cell][:, None] + slots[None, :], n - 1)
+        row_cell = _ravel(jnp.clip(neighbour, 0, upper[None, :] - 1), shape)
+        begin = start[row_cell + first_cell]
+        filled = jnp.where(inside & active, start[row_cell + end_cell + 1] - begin, 0)
+        slot = jnp.minimum(begin[:, None] + slots[None, :], n - 1)
         candidate = order[slot]
         separation = position[:, None, :] - position[candidate]
         valid = (
@@ -117,12 +129,13 @@ def build_neighbor_list(
         place = count[:, None] + jnp.cumsum(valid, axis=1, dtype=jnp.int32) - 1
         place = jnp.where(valid & (place < capacity), place, capacity)
         indices = indices.at[own[:, None], place].set(candidate, mode="drop")
-        return (indices, count + jnp.sum(valid, axis=1, dtype=jnp.int32)), None
+        count = count + jnp.sum(valid, axis=1, dtype=jnp.int32)
+        return (indices, count, jnp.maximum(fullest, jnp.max(filled))), None
 
-    offsets = jnp.asarray(list(itertools.product((-1, 0, 1), repeat=dim)), dtype=jnp.int32)
-    initial = (jnp.broadcast_to(own[:, None], (n, capacity)), jnp.zeros(n, dtype=jnp.int32))
-    (indices, count), _ = jax.lax.scan(scan_cell, initial, offsets)
-    occupancy_max = jnp.max(occupancy)
+    rows = [offset + (0,) for offset in itertools.product((-1, 0, 1), repeat=dim - 1)]
+    offsets = jnp.asarray(rows, dtype=jnp.int32)
+    initial = (jnp.broadcast_to(own[:, None], (n, capacity)), jnp.zeros(n, dtype=jnp.int32), jnp.int32(0))
+    (indices, count, occupancy_max), _ = jax.lax.scan(scan_row, initial, offsets)
     overflow = (occupancy_max > cell_capacity) | jnp.any(count > capacity)
     mask = jnp.arange(capacity)[None, :] < jnp.minimum(count, capacity)[:, None]
     return NeighborList(
@@ -136,10 +149,11 @@ def build_neighbor_list(
 
 
 def suggested_capacities(dim: int, cutoff_over_spacing: float, cell_size_over_spacing: float) -> tuple[int, int]:
-    """Neighbour and cell capacities for particles near lattice spacing, with room for 50 % compression."""
+    """Neighbour and row capacities (a row: three cells along the last axis) for particles near
+    lattice spacing, with room for 50 % compression."""
     ball = math.pi * cutoff_over_spacing**2 if dim == 2 else 4.0 / 3.0 * math.pi * cutoff_over_spacing**3
-    cell = cell_size_over_spacing**dim
-    return int(math.ceil(1.5 * ball / 8.0) * 8), int(math.ceil(1.5 * cell / 4.0) * 4) + 4
+    row = 3.0 * cell_size_over_spacing**dim
+    return int(math.ceil(1.5 * ball / 8.0) * 8), int(math.ceil(1.5 * row / 4.0) * 4) + 4
 
 
 class NeighborCache(eqx.Module):
