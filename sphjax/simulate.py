@@ -188,6 +188,7 @@ def simulate(
     if config.adaptive_dt and until is not None:
         run = (until, interval, chunk, callback, progress, max_capacity_doublings)
         return _simulate_until(state, params, config, *run)
+    state = eqx.tree_at(lambda s: s.horizon, state, jnp.asarray(jnp.inf, dtype=state.time.dtype))
     if until is not None:
         steps = max(1, round((until - float(state.time)) / config.dt))
     if interval is not None:

@@ -66,6 +66,15 @@ def test_adaptive_outputs_land_on_their_times_and_the_block_moves_at_its_speed()
     np.testing.assert_allclose(position, start + [SPEED * 0.05, 0.0], atol=1e-5)
 
 
+def test_a_run_by_steps_after_a_run_to_a_time_is_not_held_at_that_time():
+    config, state, _, _, _ = translating_block()
+    params = default_params(2, gravity=0.0, viscosity=0.0, relaxation=0.0)
+    later, _, diagnostics = simulate(state, params, config, steps=2, progress=False)
+    cfl_step = CFL * config.smoothing_length / SPEED
+    np.testing.assert_allclose(diagnostics["dt"], cfl_step, rtol=1e-4)
+    np.testing.assert_allclose(float(later.time), 0.05 + 2 * cfl_step, rtol=1e-5)
+
+
 def test_adaptive_step_takes_the_smallest_bound():
     config = translating_block()[0]
     params = default_params(2, gravity=9.81, viscosity=1e-6)
