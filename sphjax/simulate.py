@@ -202,8 +202,7 @@ def simulate(
         candidate, diagnostics, failure = _chunk_runner(config, length)(state, params)
         diagnostics = jax.tree_util.tree_map(np.asarray, diagnostics)
         if failure.kind == FailureKind.NEIGHBOR_OVERFLOW:
-            config, doublings = _enlarged(config, state, failure, doublings, max_capacity_doublings)
-            state = with_neighbor_list(state, config) if state.neighbors is not None else state
+            config, state, doublings = _enlarged(config, state, failure, doublings, max_capacity_doublings)
             continue
         check_chunk(failure, diagnostics, state, config)
         state = candidate
@@ -218,6 +217,8 @@ def simulate(
 
 
 def _enlarged(config, state, failure, doublings, max_capacity_doublings):
+    """The config with doubled capacities, the state with a list built for it (if it carries one),
+    and the doublings so far; raises once ``max_capacity_doublings`` are spent."""
     at = int(state.step) + int(failure.step)
     if doublings >= max_capacity_doublings:
         raise SimulationError(
@@ -227,13 +228,14 @@ def _enlarged(config, state, failure, doublings, max_capacity_doublings):
             step=at,
         )
     neighbors, cells = config.capacities
-    return dataclasses.replace(config, neighbor_capacity=2 * neighbors, cell_capacity=2 * cells), doublings + 1
+    config = dataclasses.replace(config, neighbor_capacity=2 * neighbors, cell_capacity=2 * cells)
+    state = with_neighbor_list(state, config) if state.neighbors is not None else state
+    return config, state, doublings + 1
 
 
-def _append(history, diagnostics, length=None):
+def _append(history, diagnostics):
     for field in dataclasses.fields(diagnostics):
-        values = getattr(diagnostics, field.name)
-        history.setdefault(field.name, []).append(values if length is None else values[:length])
+        history.setdefault(field.name, []).append(getattr(diagnostics, field.name))
 
 
 def _simulate_until(state, params, config, until, interval, chunk, callback, progress, max_capacity_doublings):
@@ -252,8 +254,7 @@ def _simulate_until(state, params, config, until, interval, chunk, callback, pro
             candidate, diagnostics, failure = _horizon_runner(config, chunk)(state, params)
             diagnostics = jax.tree_util.tree_map(np.asarray, diagnostics)
             if failure.kind == FailureKind.NEIGHBOR_OVERFLOW:
-                config, doublings = _enlarged(config, state, failure, doublings, max_capacity_doublings)
-                state = with_neighbor_list(state, config) if state.neighbors is not None else state
+                config, state, doublings = _enlarged(config, state, failure, doublings, max_capacity_doublings)
                 continue
             length = int(candidate.step) - int(state.step)
             diagnostics = jax.tree_util.tree_map(lambda a: a[:length], diagnostics)
